@@ -1,0 +1,488 @@
+"""The simulation: a Scene and a Material on a device, stepped by Warp kernels.
+
+A step is a short recipe of kernel launches (see :meth:`Simulation._launch_step`):
+
+    integrator pre-force (Gear predictor / Verlet kick-drift)
+    -> neighbour-list check and, if a disk moved more than skin/2, rebuild (device-side flag)
+    -> contact forces (eqs. 3.1-3.7, floor pass, u_t history, contact counters)
+    -> integrator update (AB2 + trapezoid, Gear corrector or Verlet kick) and energy accumulator
+    -> step counter + 1
+
+No step touches Python data: blocks of steps are captured once as a graph (CPU or CUDA) and
+replayed, and the host reads the device only between blocks (error flags) and when asked.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+import warnings
+
+import numpy as np
+import warp as wp
+
+from . import kernels as K
+from .material import Material, ParameterError
+from .scene import Scene
+
+__all__ = ["Simulation", "SimulationError", "INTEGRATORS", "thesis_dt"]
+
+INTEGRATORS = ("ab2", "gear3", "verlet")
+
+
+class SimulationError(RuntimeError):
+    """A run that cannot go on: overflow, divergence or a state the kernels cannot handle."""
+
+
+def thesis_dt(material: Material | list[Material]) -> float:
+    """The thesis' time step dt = min(tau_c/100, 1e-4) (section 4.3), over all materials."""
+    mats = material if isinstance(material, (list, tuple)) else [material]
+    return min(min(m.tau_c for m in mats) / 100.0, 1e-4)
+
+
+def _max_contacts(r_min: float, r_max: float) -> int:
+    """Most disks of radius >= r_min that can touch a disk of radius r_max without overlap."""
+    return int(math.floor(math.pi / math.asin(r_min / (r_max + r_min)) + 1e-9))
+
+
+def _max_centres(radius: float, r_min: float) -> int:
+    """Upper bound on disk centres (radius >= r_min, small overlaps allowed) within `radius`."""
+    # hexagonal packing density pi/(2 sqrt 3) of disks shrunk by 10% for soft overlaps
+    rr = 0.9 * r_min
+    return int(math.ceil((radius + rr) ** 2 / (rr * rr) * (math.pi / (2 * math.sqrt(3))))) + 1
+
+
+@dataclasses.dataclass
+class Observables:
+    """Per-disk accumulators read back from the device (shape (n,) each).
+
+    steps_pp / steps_floor / steps_multi: steps spent touching >= 1 disk / the floor / >= 2
+    bodies; begun_pp / begun_floor: contacts that began; energy_sum: sum over steps of the
+    kinetic energy (eq. 6.4). ``steps`` is the number of steps accumulated and ``dt`` the step.
+    """
+
+    steps: int
+    dt: float
+    steps_pp: np.ndarray
+    steps_floor: np.ndarray
+    steps_multi: np.ndarray
+    begun_pp: np.ndarray
+    begun_floor: np.ndarray
+    energy_sum: np.ndarray
+
+
+class Simulation:
+    """Soft disks of a :class:`~warpgran.scene.Scene` with one or more materials.
+
+    Args:
+        scene: initial condition (one or several replicas).
+        material: one Material, or one per replica.
+        integrator: "ab2" (Adams-Bashforth 2 + trapezoid, section 4.3), "gear3" (third-order
+            Gear predictor-corrector, section 6.1) or "verlet" (velocity Verlet).
+        dt: time step; None for the thesis rule dt = min(tau_c/100, 1e-4).
+        device: "cpu" or "cuda" (or "cuda:N").
+        precision: "float64" (default) or "float32".
+        sliding: "literal" (eq. 3.6 as written: u_t keeps integrating while |F_t| is capped) or
+            "cundall" (Cundall-Strack: u_t truncated so that |F_t| = mu |F_n|, as LAMMPS).
+        skin: Verlet-list skin; the list is rebuilt when a disk moved more than skin/2.
+        block: steps per captured graph.
+        max_dt_fraction: refuse dt > max_dt_fraction * tau_c (and * tau_w) unless ``force_dt``.
+        tangential: None to decide from the material (off for mu = 0 or smooth disks), or force.
+    """
+
+    def __init__(
+        self,
+        scene: Scene,
+        material: Material | list[Material],
+        integrator: str = "ab2",
+        dt: float | None = None,
+        device: str = "cpu",
+        precision: str = "float64",
+        sliding: str = "literal",
+        skin: float = 0.3,
+        block: int = 100,
+        max_dt_fraction: float = 0.1,
+        force_dt: bool = False,
+        tangential: bool | None = None,
+        contact_capacity: int | None = None,
+        use_graph: bool = True,
+    ):
+        self.scene = scene
+        mats = list(material) if isinstance(material, (list, tuple)) else [material] * scene.n_replicas
+        if len(mats) != scene.n_replicas:
+            raise ParameterError(
+                f"material: {len(mats)} given for {scene.n_replicas} replicas; allowed: one, or one per replica"
+            )
+        self.materials = mats
+        if integrator not in INTEGRATORS:
+            raise ParameterError(f"integrator = {integrator!r} is invalid: allowed values are {INTEGRATORS}")
+        if precision not in ("float64", "float32"):
+            raise ParameterError(f"precision = {precision!r} is invalid: allowed values are 'float64', 'float32'")
+        if sliding not in ("literal", "cundall"):
+            raise ParameterError(f"sliding = {sliding!r} is invalid: allowed values are 'literal', 'cundall'")
+        if not skin > 0:
+            raise ParameterError(f"skin = {skin} is invalid: allowed range is skin > 0")
+        if block < 1:
+            raise ParameterError(f"block = {block} is invalid: allowed range is block >= 1")
+        self.integrator = integrator
+        self.precision = precision
+        self.sliding = sliding
+        self.skin = float(skin)
+        self.block = int(block)
+        self.use_graph = use_graph
+
+        tau_min = min(min(m.tau_c for m in mats), min(m.tau_w for m in mats))
+        self.dt = thesis_dt(mats) if dt is None else float(dt)
+        if not (self.dt > 0 and math.isfinite(self.dt)):
+            raise ParameterError(f"dt = {dt} is invalid: allowed range is dt > 0")
+        if self.dt > max_dt_fraction * tau_min and not force_dt:
+            raise ParameterError(
+                f"dt = {self.dt:.4g} is invalid: allowed range is dt <= {max_dt_fraction} * min(tau_c, tau_w) = "
+                f"{max_dt_fraction * tau_min:.4g} (the thesis uses tau_c/100); pass force_dt=True to override"
+            )
+        try:
+            self.device = wp.get_device(device)
+        except Exception as exc:  # noqa: BLE001 - Warp raises several kinds
+            raise ParameterError(f"device = {device!r} is invalid: {exc}") from None
+        if device.startswith("cuda") and not self.device.is_cuda:
+            raise ParameterError(f"device = {device!r} is invalid: no CUDA device is available")
+
+        want_t = any(m.tangential for m in mats)
+        self.tangential = want_t if tangential is None else bool(tangential)
+        self.physics = {
+            "tangential": self.tangential,
+            "floor": scene.floor.kind,
+            "precision": precision,
+            "sliding": sliding if self.tangential else "none",
+            "integrator": integrator,
+        }
+        self.k = K.get_kernels(precision, self.tangential, scene.floor.kind, sliding)
+        self._np_real = np.float64 if precision == "float64" else np.float32
+        self._contact_capacity_arg = contact_capacity
+        self._allocate()
+        self._graph = None
+        self._graph_steps = 0
+        self.wall_time = 0.0
+        self._prime()
+
+    # ------------------------------------------------------------------ set-up
+    def _arr(self, a, dtype):
+        return wp.array(np.ascontiguousarray(a), dtype=dtype, device=self.device)
+
+    def _allocate(self):
+        s, real, vec2 = self.scene, self.k.real, self.k.vec2
+        n = s.n
+        self.n = n
+        r = 0.5 * s.diameter
+        R = self.real = self._np_real
+        self.radius = self._arr(r.astype(R), real)
+        self.mass = self._arr(s.mass.astype(R), real)
+        self.inertia = self._arr(s.inertia.astype(R), real)
+        self.inv_mass = self._arr((1.0 / s.mass).astype(R), real)
+        self.inv_inertia = self._arr((1.0 / s.inertia).astype(R), real)
+        self.replica = self._arr(s.replica, wp.int32)
+        self.rep_g = self._arr(s.gravity.astype(R), vec2)
+        mats = self.materials
+        self.rep_kn = self._arr(np.array([m.k_n for m in mats], R), real)
+        self.rep_etan = self._arr(np.array([m.eta_n for m in mats], R), real)
+        self.rep_kt = self._arr(np.array([0.0 if m.smooth else m.k_t for m in mats], R), real)
+        self.rep_etat = self._arr(np.array([0.0 if m.smooth else m.eta_t for m in mats], R), real)
+        self.rep_mu = self._arr(np.array([0.0 if m.smooth else m.mu for m in mats], R), real)
+
+        # state
+        self.x = self._arr(s.x.astype(R), vec2)
+        self.v = self._arr(s.v.astype(R), vec2)
+        self.w = self._arr(s.omega.astype(R), real)
+        self.f = wp.zeros(n, dtype=vec2, device=self.device)
+        self.tau = wp.zeros(n, dtype=real, device=self.device)
+        self.a = wp.zeros(n, dtype=vec2, device=self.device)  # AB2: a_{n-1}; Gear/Verlet: a_n
+        self.alpha = wp.zeros(n, dtype=real, device=self.device)
+        if self.integrator == "gear3":
+            self.b = wp.zeros(n, dtype=vec2, device=self.device)
+            self.beta3 = wp.zeros(n, dtype=real, device=self.device)
+        self.step_counter = wp.zeros(1, dtype=wp.int64, device=self.device)
+
+        # box / floor constants
+        self.L = float(s.L)
+        self.Ly = float(s.Ly) if s.Ly is not None else 0.0
+        fl = s.floor
+        self.floor_n = int(fl.n_s) if fl.kind == "bumpy" else 1
+        self.floor_spacing = float(fl.spacing) if fl.kind == "bumpy" else 1.0
+        self.floor_radius = 0.5 * float(fl.diameter) if fl.kind == "bumpy" else 0.0
+        self.floor_mass = float(fl.mass) if fl.kind == "bumpy" else 1.0
+
+        # contact slots: disk-disk + floor
+        r_min, r_max = float(r.min()), float(r.max())
+        k_floor = {"none": 0, "flat": 1, "bumpy": 3}[fl.kind]
+        cap = self._contact_capacity_arg
+        self.K = _max_contacts(r_min, r_max) + 2 + k_floor if cap is None else int(cap)
+        if self.K < 1:
+            raise ParameterError(f"contact_capacity = {cap} is invalid: allowed range is >= 1")
+        self.c_partner = wp.full(2 * n * self.K, -1, dtype=wp.int32, device=self.device)
+        self.c_ut = wp.zeros(2 * n * self.K if self.tangential else 1, dtype=real, device=self.device)
+        self.c_count = wp.zeros(2 * n, dtype=wp.int32, device=self.device)
+
+        # cell list / Verlet list
+        cutoff = 2.0 * r_max + self.skin
+        self.nx = int(math.floor(self.L / cutoff))
+        if self.nx < 3:
+            raise ParameterError(
+                f"L = {self.L} is invalid for the cell list: allowed range is L >= 3 (2 r_max + skin) = {3 * cutoff:.4g}"
+            )
+        self.wx = self.L / self.nx
+        if self.Ly > 0:
+            self.ny = int(math.floor(self.Ly / cutoff))
+            if self.ny < 3:
+                raise ParameterError(f"Ly = {self.Ly} is invalid: allowed range is Ly >= {3 * cutoff:.4g}")
+            self.wy = self.Ly / self.ny
+        else:
+            # open y: rows are hashed modulo ny; enough rows that the initial column rarely aliases
+            span = float(s.x[:, 1].max() - min(0.0, s.x[:, 1].min())) + cutoff
+            per_rep = int(s.counts().max())
+            self.wy = cutoff
+            self.ny = max(8, int(math.ceil(span / cutoff)) + 4, int(math.ceil(4 * per_rep / self.nx)))
+        n_cells = s.n_replicas * self.nx * self.ny
+        self.cell_cap = 2 * _max_centres(max(self.wx, self.wy) / math.sqrt(math.pi) * 1.13, r_min) + 4
+        self.cell_count = wp.zeros(n_cells, dtype=wp.int32, device=self.device)
+        self.cell_items = wp.zeros(n_cells * self.cell_cap, dtype=wp.int32, device=self.device)
+        self.max_nbr = _max_centres(2.0 * r_max + self.skin, r_min) + 2
+        self.nbr = wp.zeros(n * self.max_nbr, dtype=wp.int32, device=self.device)
+        self.nbr_count = wp.zeros(n, dtype=wp.int32, device=self.device)
+        self.x_ref = wp.zeros(n, dtype=vec2, device=self.device)
+        self.rebuild_flag = wp.ones(1, dtype=wp.int32, device=self.device)
+        self._n_builds = wp.zeros(1, dtype=wp.int64, device=self.device)
+        self.errors = wp.zeros(2 * K.N_ERRORS, dtype=wp.int32, device=self.device)
+
+        # observers (int64: runs reach 1e10 steps)
+        z64 = lambda: wp.zeros(n, dtype=wp.int64, device=self.device)  # noqa: E731
+        self.obs_pp_steps, self.obs_fl_steps, self.obs_multi_steps = z64(), z64(), z64()
+        self.obs_pp_begun, self.obs_fl_begun = z64(), z64()
+        self.obs_energy = wp.zeros(n, dtype=wp.float64, device=self.device)
+        self._ke = wp.zeros(n, dtype=wp.float64, device=self.device)
+        self._obs_start = 0
+        self.max_step = 0.05 * float(s.diameter.min())
+
+    # ------------------------------------------------------------- launchers
+    def _launch(self, kernel, dim, inputs):
+        wp.launch(kernel, dim=dim, inputs=inputs, device=self.device)
+
+    def _rebuild(self):
+        """Cell list and Verlet list from scratch (runs only when ``rebuild_flag`` is set)."""
+        k, R = self.k, self.k.real
+        self._launch(k.clear_cells, self.cell_count.shape[0], [self.cell_count])
+        self._launch(
+            k.bin_particles, self.n,
+            [self.x, self.replica, R(self.wx), R(self.wy), self.nx, self.ny, self.cell_cap,
+             self.cell_count, self.cell_items, self.errors],
+        )
+        self._launch(
+            k.build_neighbors, self.n,
+            [self.x, self.radius, self.replica, self.cell_count, self.cell_items,
+             R(self.L), R(self.Ly), R(self.wx), R(self.wy), self.nx, self.ny, self.cell_cap, R(self.skin),
+             self.max_nbr, self.nbr, self.nbr_count, self.x_ref, self.errors],
+        )
+        self._launch(k.finish_rebuild, 1, [self.rebuild_flag, self._n_builds])
+
+    def _neighbors(self):
+        """Rebuild the Verlet list if the device-side flag asks for it (a conditional graph node)."""
+        wp.capture_if(self.rebuild_flag, on_true=self._rebuild)
+
+    def _forces(self, commit: int):
+        k, R = self.k, self.k.real
+        self._launch(
+            k.eval_forces, self.n,
+            [self.radius, self.mass, self.replica, self.rep_kn, self.rep_etan, self.rep_kt, self.rep_etat,
+             self.rep_mu, R(self.L), R(self.Ly), self.floor_n, R(self.floor_spacing), R(self.floor_radius),
+             R(self.floor_mass), R(self.dt), commit, self.K,
+             self.x, self.v, self.w, self.step_counter, self.nbr, self.nbr_count, self.max_nbr,
+             self.c_partner, self.c_ut, self.c_count,
+             self.f, self.tau, self.obs_pp_steps, self.obs_fl_steps, self.obs_multi_steps,
+             self.obs_pp_begun, self.obs_fl_begun, self.errors],
+        )
+
+    def _body(self):
+        return [self.mass, self.inertia, self.inv_mass, self.inv_inertia, self.replica, self.rep_g]
+
+    def _launch_step(self):
+        k, R, n = self.k, self.k.real, self.n
+        dt, L, Ly = R(self.dt), R(self.L), R(self.Ly)
+        chk = [R(0.5 * self.skin), self.x_ref, self.rebuild_flag]
+        if self.integrator == "ab2":
+            self._neighbors()
+            self._forces(1)
+            self._launch(
+                k.ab2_update, n,
+                [self.f, self.tau, *self._body(), dt, L, Ly, R(0.5 * self.skin), self.x_ref,
+                 self.x, self.v, self.w, self.a, self.alpha, self.obs_energy, self.rebuild_flag],
+            )
+        elif self.integrator == "gear3":
+            self._launch(k.gear_predict, n, [dt, L, Ly, *chk, self.x, self.v, self.a, self.b, self.w, self.alpha, self.beta3])
+            self._neighbors()
+            self._forces(1)
+            self._launch(
+                k.gear_correct, n,
+                [self.f, self.tau, *self._body(), dt, L, Ly, self.x, self.v, self.a, self.b, self.w, self.alpha,
+                 self.beta3, self.obs_energy],
+            )
+        else:
+            self._launch(k.verlet_kick_drift, n, [dt, L, Ly, *chk, self.x, self.v, self.w, self.a, self.alpha])
+            self._neighbors()
+            self._forces(1)
+            self._launch(
+                k.verlet_kick, n,
+                [self.f, self.tau, *self._body(), dt, self.v, self.w, self.a, self.alpha, self.obs_energy],
+            )
+        self._launch(k.advance_step, 1, [self.step_counter])
+
+    def _prime(self):
+        """Build the neighbour list and the accelerations of the initial state (no commit)."""
+        self._neighbors()
+        self._forces(0)
+        self._launch(
+            self.k.store_acceleration, self.n,
+            [self.f, self.tau, self.inv_mass, self.inv_inertia, self.replica, self.rep_g, self.a, self.alpha],
+        )
+        self.check()
+
+    # ------------------------------------------------------------------ running
+    @property
+    def step(self) -> int:
+        return int(self.step_counter.numpy()[0])
+
+    @property
+    def time(self) -> float:
+        """Simulated time, step x dt (never summed)."""
+        return self.step * self.dt
+
+    def _capture(self):
+        with wp.ScopedCapture(device=self.device) as cap:
+            for _ in range(self.block):
+                self._launch_step()
+        self._graph = cap.graph
+
+    def run(self, steps: int, check_every: int = 1) -> None:
+        """Advance ``steps`` steps: whole blocks as graph replays, the rest launched eagerly.
+
+        Error flags are checked after every ``check_every`` blocks and at the end; a flagged
+        error raises :class:`SimulationError` (the state is that of the failing block's end).
+        """
+        if steps < 0:
+            raise ParameterError(f"steps = {steps} is invalid: allowed range is steps >= 0")
+        t0 = time.perf_counter()
+        n_blocks, rest = divmod(int(steps), self.block)
+        if self.use_graph and n_blocks > 0 and self._graph is None:
+            self._capture()
+        for b in range(n_blocks):
+            if self.use_graph:
+                wp.capture_launch(self._graph)
+            else:
+                for _ in range(self.block):
+                    self._launch_step()
+            if (b + 1) % check_every == 0:
+                self.check()
+        for _ in range(rest):
+            self._launch_step()
+        self.check()
+        self.wall_time += time.perf_counter() - t0
+
+    def check(self) -> None:
+        """Run the health check and raise on any error flag (host sync)."""
+        R = self.k.real
+        self._launch(
+            self.k.health_check, self.n,
+            [self.x, self.v, self.w, self.radius, R(self.max_step), R(self.dt),
+             1 if self.scene.floor.kind != "none" else 0, self.errors],
+        )
+        e = self.errors.numpy()
+        if not e[: K.N_ERRORS].any():
+            return
+        step = self.step
+        msgs = []
+        who = lambda c: int(e[K.N_ERRORS + c])  # noqa: E731
+        if e[K.ERR_CONTACT_OVERFLOW]:
+            msgs.append(
+                f"contact-slot overflow: disk {who(K.ERR_CONTACT_OVERFLOW)} has more than {self.K} contacts "
+                f"(capacity from the size distribution); raise contact_capacity, or dt is too large for k_n "
+                f"and disks interpenetrate"
+            )
+        if e[K.ERR_NEIGHBOR_OVERFLOW]:
+            msgs.append(
+                f"neighbour-list overflow: disk {who(K.ERR_NEIGHBOR_OVERFLOW)} has more than {self.max_nbr} "
+                f"neighbours within r_i + r_j + skin; the packing is denser than the capacity assumes "
+                f"(overlaps too large: dt or k_n), or reduce skin"
+            )
+        if e[K.ERR_CELL_OVERFLOW]:
+            msgs.append(
+                f"cell overflow: more than {self.cell_cap} disk centres hashed to one cell (disk "
+                f"{who(K.ERR_CELL_OVERFLOW)}); disks interpenetrate or the open-y hash aliases too many rows"
+            )
+        if e[K.ERR_COINCIDENT]:
+            msgs.append(f"disk {who(K.ERR_COINCIDENT)} has the same centre as another disk: the run diverged")
+        if e[K.ERR_NONFINITE]:
+            msgs.append(
+                f"non-finite position or velocity of disk {who(K.ERR_NONFINITE)}: the run diverged "
+                f"(likely cause: dt = {self.dt:.3g} too large for k_n)"
+            )
+        if e[K.ERR_TOO_FAST]:
+            msgs.append(
+                f"disk {who(K.ERR_TOO_FAST)} moves more than {self.max_step:.3g} (5% of the smallest diameter) "
+                f"per step: runaway energy, or dt = {self.dt:.3g} too large for the speeds reached"
+            )
+        if e[K.ERR_BELOW_FLOOR]:
+            msgs.append(
+                f"disk {who(K.ERR_BELOW_FLOOR)} went below the floor (y < 0): it passed through; dt too large for k_n"
+            )
+        raise SimulationError(f"run stopped at step {step} (t = {step * self.dt:.6g}): " + "; ".join(msgs))
+
+    # ------------------------------------------------------------------ read-out
+    def state(self) -> dict[str, np.ndarray]:
+        """Positions, velocities and spins as float64 NumPy arrays."""
+        return {
+            "x": self.x.numpy().astype(np.float64),
+            "v": self.v.numpy().astype(np.float64),
+            "omega": self.w.numpy().astype(np.float64),
+        }
+
+    def kinetic_energy(self) -> np.ndarray:
+        """Kinetic energy of every disk now, eq. 6.4, shape (n,)."""
+        self._launch(self.k.kinetic_energy, self.n, [self.mass, self.inertia, self.v, self.w, self._ke])
+        return self._ke.numpy()
+
+    def mean_energy(self) -> np.ndarray:
+        """E-bar(t) of eq. 6.3 for each replica, shape (n_replicas,)."""
+        e = self.kinetic_energy()
+        return np.bincount(self.scene.replica, weights=e, minlength=self.scene.n_replicas) / self.scene.counts()
+
+    def observables(self, reset: bool = False) -> Observables:
+        """The device accumulators since the last reset (host sync)."""
+        step = self.step
+        obs = Observables(
+            steps=step - self._obs_start,
+            dt=self.dt,
+            steps_pp=self.obs_pp_steps.numpy().copy(),
+            steps_floor=self.obs_fl_steps.numpy().copy(),
+            steps_multi=self.obs_multi_steps.numpy().copy(),
+            begun_pp=self.obs_pp_begun.numpy().copy(),
+            begun_floor=self.obs_fl_begun.numpy().copy(),
+            energy_sum=self.obs_energy.numpy().copy(),
+        )
+        if reset:
+            for a in (self.obs_pp_steps, self.obs_fl_steps, self.obs_multi_steps, self.obs_pp_begun,
+                      self.obs_fl_begun, self.obs_energy):
+                a.zero_()
+            self._obs_start = step
+        return obs
+
+    def contacts(self) -> list[tuple[int, int, float]]:
+        """Current contacts as (disk, partner code, u_t) from the slot table (host sync)."""
+        par = self.step % 2
+        n, k = self.n, self.K
+        partner = self.c_partner.numpy().reshape(2, n, k)[par]
+        count = self.c_count.numpy().reshape(2, n)[par]
+        ut = self.c_ut.numpy().reshape(2, n, k)[par] if self.tangential else np.zeros((n, k))
+        return [(i, int(partner[i, s]), float(ut[i, s])) for i in range(n) for s in range(count[i])]
+
+    @property
+    def n_builds(self) -> int:
+        return int(self._n_builds.numpy()[0])

@@ -1,0 +1,761 @@
+"""Warp kernels of the DEM step, generated per *physics configuration*.
+
+:func:`get_kernels` returns a :class:`KernelSet` for one combination of
+
+- precision (float32 or float64 state),
+- tangential force on/off (off for mu = 0 or smooth disks: no u_t history is stored),
+- floor kind (none, flat, bumpy: no floor pass is compiled without a floor),
+- sliding rule ("literal": eq. 3.6 with u_t integrating on while capped; "cundall": Cundall-Strack
+  truncation of the stored u_t so that |F_t| = mu |F_n|, as LAMMPS' gran/hooke/history does).
+
+Each combination lives in its own Warp module, so only what a scene needs is compiled
+(``wp.static`` prunes the unused branches at code generation).
+
+Data layout (designed for batches of replicas): every per-disk array has one entry per disk of
+all replicas together; ``particle_replica[i]`` selects the replica's gravity and material.
+The cell list gives every replica its own block of cells, so replicas never see each other.
+
+Contact storage: each disk keeps up to K contacts as (partner, u_t) slots, double-buffered
+(``[2, n, K]`` flattened); the buffer read at a step is chosen on the device from the step
+counter's parity, so a captured graph can replay any number of steps. Partner codes: j >= 0 a
+disk, -2 the flat floor, -3 - k floor disk k. Overflow sets an error flag checked by the host;
+a contact is never dropped silently.
+"""
+
+
+
+import dataclasses
+import functools
+
+import warp as wp
+
+wp.config.quiet = True
+
+# error flag slots (``errors`` array, int32[2 * N_ERRORS]: counts, then one offending disk id each)
+ERR_CONTACT_OVERFLOW = 0
+ERR_NEIGHBOR_OVERFLOW = 1
+ERR_CELL_OVERFLOW = 2
+ERR_COINCIDENT = 3
+ERR_NONFINITE = 4
+ERR_TOO_FAST = 5
+ERR_BELOW_FLOOR = 6
+N_ERRORS = 8
+
+FLOOR_NONE = 0
+FLOOR_FLAT = 1
+FLOOR_BUMPY = 2
+FLOOR_KINDS = {"none": FLOOR_NONE, "flat": FLOOR_FLAT, "bumpy": FLOOR_BUMPY}
+
+PARTNER_FLAT = -2
+
+
+def floor_partner(k):
+    """Partner code of floor disk k."""
+    return -3 - k
+
+
+@dataclasses.dataclass(frozen=True)
+class KernelSet:
+    real: type
+    vec2: type
+    check_displacement: object
+    clear_cells: object
+    bin_particles: object
+    build_neighbors: object
+    finish_rebuild: object
+    eval_forces: object
+    store_acceleration: object
+    ab2_update: object
+    gear_predict: object
+    gear_correct: object
+    verlet_kick_drift: object
+    verlet_kick: object
+    advance_step: object
+    health_check: object
+    kinetic_energy: object
+    contact_probe: object
+
+
+@functools.cache
+def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> KernelSet:
+    """Kernels for one physics configuration (cached; compiled on first launch)."""
+    if precision == "float64":
+        real, vec2 = wp.float64, wp.vec2d
+    elif precision == "float32":
+        real, vec2 = wp.float32, wp.vec2f
+    else:
+        raise ValueError(f"precision = {precision!r}: allowed 'float64', 'float32'")
+    if sliding not in ("literal", "cundall"):
+        raise ValueError(f"sliding = {sliding!r}: allowed 'literal', 'cundall'")
+    FLOOR = FLOOR_KINDS[floor]
+    TANG = bool(tangential)
+    CUNDALL = sliding == "cundall"
+    tag = f"{precision}_{'t' if TANG else 'n'}_{floor}_{sliding}"
+    mod = f"warpgran_kernels_{tag}"
+    kernel = functools.partial(wp.kernel, module=mod, enable_backward=False)
+    func = functools.partial(wp.func, module=mod)
+    ZERO = real(0.0)
+
+    # ------------------------------------------------------------------ geometry
+    @func
+    def fold(d: real, L: real):
+        """Minimum image of a difference of two coordinates in [0, L): |d| < L on entry.
+        Exactly antisymmetric, fold(-d) = -fold(d), so pair forces cancel to the last bit."""
+        h = real(0.5) * L
+        if d > h:
+            return d - L
+        if d < -h:
+            return d + L
+        return d
+
+    @func
+    def min_image(d: vec2, L: real, Ly: real):
+        """Minimum-image separation in a box periodic in x (period L) and, if Ly > 0, in y."""
+        dy = d[1]
+        if Ly > real(0.0):
+            dy = fold(dy, Ly)
+        return vec2(fold(d[0], L), dy)
+
+    @func
+    def wrap1(x: real, L: real):
+        if x >= L:
+            x = x - L
+            if x >= L:  # only after a jump of more than L in one step (a diverged run)
+                x = x - L * wp.floor(x / L)
+        elif x < real(0.0):
+            x = x + L
+            if x < real(0.0):
+                x = x - L * wp.floor(x / L)
+            if x >= L:  # -tiny + L rounds to L
+                x = real(0.0)
+        return x
+
+    @func
+    def wrap_position(p: vec2, L: real, Ly: real):
+        """Fold a position back into [0, L) (and [0, Ly) when y is periodic)."""
+        y = p[1]
+        if Ly > real(0.0):
+            y = wrap1(y, Ly)
+        return vec2(wrap1(p[0], L), y)
+
+    @func
+    def cell_coord(v: real, w: real, n: int):
+        c = int(wp.floor(v / w))
+        return ((c % n) + n) % n
+
+    # --------------------------------------------------------------- force law
+    @func
+    def contact_law(
+        n: vec2,
+        delta: real,
+        dv: vec2,
+        spin_sum: real,
+        m2: real,
+        k_n: real,
+        eta_n: real,
+        k_t: real,
+        eta_t: real,
+        mu: real,
+        ut: real,
+        dt: real,
+    ):
+        """Force on disk i from a contact, eqs. 3.2-3.7.
+
+        n: unit normal from the partner to i; delta: overlap (3.1); dv = c_i - c_j;
+        spin_sum = (sigma_i omega_i + sigma_j omega_j)/2, so that the contact point's relative
+        velocity (3.2) has v_t = t.dv - spin_sum with t = (-n_y, n_x) (3.3); m2 = 2M (or m for
+        the flat floor). ut is u_t (3.4) before this step; it advances by v_t dt first.
+        Returns (force on i, F_t, new u_t). The torque on i is -sigma_i/2 F_t.
+        """
+        t = vec2(-n[1], n[0])
+        v_n = wp.dot(n, dv)
+        f_n = m2 * (k_n * delta - eta_n * v_n)  # eq. 3.5
+        f_t = real(0.0)
+        ut_new = ut
+        if wp.static(TANG):
+            v_t = wp.dot(t, dv) - spin_sum
+            ut_new = ut + v_t * dt  # eq. 3.4
+            h = -m2 * (k_t * ut_new + eta_t * v_t)  # eq. 3.7
+            cap = mu * wp.abs(f_n)
+            f_t = h
+            if wp.abs(h) > cap:  # eq. 3.6: Coulomb slider
+                f_t = wp.sign(h) * cap
+                if wp.static(CUNDALL):
+                    if k_t > real(0.0):
+                        ut_new = -(f_t / m2 + eta_t * v_t) / k_t
+        return f_n * n + f_t * t, f_t, ut_new
+
+    # ------------------------------------------------------- neighbour search
+    @func
+    def moved(p: vec2, p_ref: vec2, L: real, Ly: real, half_skin: real, flag: wp.array(dtype=wp.int32)):
+        """Request a Verlet-list rebuild when a disk moved more than skin/2 since the last build."""
+        d = min_image(p - p_ref, L, Ly)
+        if wp.dot(d, d) > half_skin * half_skin:
+            flag[0] = 1
+
+    @kernel
+    def check_displacement(
+        x: wp.array(dtype=vec2),
+        x_ref: wp.array(dtype=vec2),
+        L: real,
+        Ly: real,
+        half_skin: real,
+        # outputs
+        flag: wp.array(dtype=wp.int32),
+    ):
+        i = wp.tid()
+        moved(x[i], x_ref[i], L, Ly, half_skin, flag)
+
+    @kernel
+    def clear_cells(cell_count: wp.array(dtype=wp.int32)):
+        cell_count[wp.tid()] = 0
+
+    @kernel
+    def bin_particles(
+        x: wp.array(dtype=vec2),
+        replica: wp.array(dtype=wp.int32),
+        wx: real,
+        wy: real,
+        nx: int,
+        ny: int,
+        cap: int,
+        # outputs
+        cell_count: wp.array(dtype=wp.int32),
+        cell_items: wp.array(dtype=wp.int32),
+        errors: wp.array(dtype=wp.int32),
+    ):
+        i = wp.tid()
+        p = x[i]
+        c = replica[i] * nx * ny + cell_coord(p[1], wy, ny) * nx + cell_coord(p[0], wx, nx)
+        s = wp.atomic_add(cell_count, c, 1)
+        if s < cap:
+            cell_items[c * cap + s] = i
+        else:
+            wp.atomic_add(errors, ERR_CELL_OVERFLOW, 1)
+            errors[N_ERRORS + ERR_CELL_OVERFLOW] = i
+
+    @kernel
+    def build_neighbors(
+        x: wp.array(dtype=vec2),
+        radius: wp.array(dtype=real),
+        replica: wp.array(dtype=wp.int32),
+        cell_count: wp.array(dtype=wp.int32),
+        cell_items: wp.array(dtype=wp.int32),
+        L: real,
+        Ly: real,
+        wx: real,
+        wy: real,
+        nx: int,
+        ny: int,
+        cap: int,
+        skin: real,
+        max_nbr: int,
+        # outputs
+        nbr: wp.array(dtype=wp.int32),
+        nbr_count: wp.array(dtype=wp.int32),
+        x_ref: wp.array(dtype=vec2),
+        errors: wp.array(dtype=wp.int32),
+    ):
+        """Verlet list: every disk j with |r_ij| < r_i + r_j + skin, from the 3x3 cells around i."""
+        i = wp.tid()
+        p = x[i]
+        ri = radius[i]
+        base = replica[i] * nx * ny
+        cx = cell_coord(p[0], wx, nx)
+        cy = cell_coord(p[1], wy, ny)
+        count = int(0)
+        for oy in range(-1, 2):
+            yy = ((cy + oy) % ny + ny) % ny
+            for ox in range(-1, 2):
+                xx = ((cx + ox) % nx + nx) % nx
+                c = base + yy * nx + xx
+                m = wp.min(cell_count[c], cap)
+                for s in range(m):
+                    j = cell_items[c * cap + s]
+                    if j != i:
+                        d = min_image(p - x[j], L, Ly)
+                        rl = ri + radius[j] + skin
+                        if wp.dot(d, d) < rl * rl:
+                            if count < max_nbr:
+                                nbr[i * max_nbr + count] = j
+                            count += 1
+        if count > max_nbr:
+            wp.atomic_add(errors, ERR_NEIGHBOR_OVERFLOW, 1)
+            errors[N_ERRORS + ERR_NEIGHBOR_OVERFLOW] = i
+            count = max_nbr
+        nbr_count[i] = count
+        x_ref[i] = p
+
+    @kernel
+    def finish_rebuild(flag: wp.array(dtype=wp.int32), n_builds: wp.array(dtype=wp.int64)):
+        flag[0] = 0
+        n_builds[0] = n_builds[0] + wp.int64(1)
+
+    # --------------------------------------------------------------- contacts
+    @kernel
+    def eval_forces(
+        # Model:
+        radius: wp.array(dtype=real),
+        mass: wp.array(dtype=real),
+        replica: wp.array(dtype=wp.int32),
+        rep_kn: wp.array(dtype=real),
+        rep_etan: wp.array(dtype=real),
+        rep_kt: wp.array(dtype=real),
+        rep_etat: wp.array(dtype=real),
+        rep_mu: wp.array(dtype=real),
+        L: real,
+        Ly: real,
+        floor_n: int,
+        floor_spacing: real,
+        floor_radius: real,
+        floor_mass: real,
+        dt: real,
+        commit: int,
+        K: int,
+        # State in:
+        x: wp.array(dtype=vec2),
+        v: wp.array(dtype=vec2),
+        w: wp.array(dtype=real),
+        step: wp.array(dtype=wp.int64),
+        nbr: wp.array(dtype=wp.int32),
+        nbr_count: wp.array(dtype=wp.int32),
+        max_nbr: int,
+        # contacts (both buffers), in and out:
+        c_partner: wp.array(dtype=wp.int32),
+        c_ut: wp.array(dtype=real),
+        c_count: wp.array(dtype=wp.int32),
+        # outputs:
+        f: wp.array(dtype=vec2),
+        tau: wp.array(dtype=real),
+        obs_pp_steps: wp.array(dtype=wp.int64),
+        obs_fl_steps: wp.array(dtype=wp.int64),
+        obs_multi_steps: wp.array(dtype=wp.int64),
+        obs_pp_begun: wp.array(dtype=wp.int64),
+        obs_fl_begun: wp.array(dtype=wp.int64),
+        errors: wp.array(dtype=wp.int32),
+    ):
+        """Gather the contact forces and torques on disk i (eqs. 3.1-3.7) and carry u_t."""
+        i = wp.tid()
+        n_all = x.shape[0]
+        par = int(step[0] % wp.int64(2))
+        old = (par * n_all + i) * K
+        new = ((1 - par) * n_all + i) * K
+        n_old = c_count[par * n_all + i]
+        xi = x[i]
+        vi = v[i]
+        ri = radius[i]
+        mi = mass[i]
+        wi = w[i]
+        rep = replica[i]
+        k_n = rep_kn[rep]
+        eta_n = rep_etan[rep]
+        k_t = rep_kt[rep]
+        eta_t = rep_etat[rep]
+        mu = rep_mu[rep]
+        fi = vec2(ZERO, ZERO)
+        ti = real(0.0)
+        n_new = int(0)
+        n_pp = int(0)
+        n_fl = int(0)
+        began_pp = int(0)
+        began_fl = int(0)
+        for q in range(nbr_count[i]):
+            j = nbr[i * max_nbr + q]
+            d = min_image(xi - x[j], L, Ly)
+            rs = ri + radius[j]
+            d2 = wp.dot(d, d)
+            if d2 < rs * rs:
+                if d2 == real(0.0):
+                    wp.atomic_add(errors, ERR_COINCIDENT, 1)
+                    errors[N_ERRORS + ERR_COINCIDENT] = i
+                    continue
+                dist = wp.sqrt(d2)
+                nrm = d / dist
+                mj = mass[j]
+                m2 = real(2.0) * (mi * mj) / (mi + mj)
+                ut = real(0.0)
+                found = int(0)
+                for s in range(n_old):
+                    if c_partner[old + s] == j:
+                        found = 1
+                        if wp.static(TANG):
+                            ut = c_ut[old + s]
+                        break
+                fc, ft, ut_new = contact_law(
+                    nrm, rs - dist, vi - v[j], ri * wi + radius[j] * w[j], m2,
+                    k_n, eta_n, k_t, eta_t, mu, ut, dt,
+                )
+                fi = fi + fc
+                ti = ti - ri * ft
+                if n_new < K:
+                    c_partner[new + n_new] = j
+                    if wp.static(TANG):
+                        c_ut[new + n_new] = ut_new
+                    n_new += 1
+                else:
+                    wp.atomic_add(errors, ERR_CONTACT_OVERFLOW, 1)
+                    errors[N_ERRORS + ERR_CONTACT_OVERFLOW] = i
+                n_pp += 1
+                if found == 0:
+                    began_pp += 1
+
+        if wp.static(FLOOR == FLOOR_FLAT):
+            if xi[1] < ri:
+                ut = real(0.0)
+                found = int(0)
+                for s in range(n_old):
+                    if c_partner[old + s] == PARTNER_FLAT:
+                        found = 1
+                        if wp.static(TANG):
+                            ut = c_ut[old + s]
+                        break
+                # flat floor: 2M replaced by m (section 4.3.2, footnote 2)
+                fc, ft, ut_new = contact_law(
+                    vec2(ZERO, real(1.0)), ri - xi[1], vi, ri * wi, mi,
+                    k_n, eta_n, k_t, eta_t, mu, ut, dt,
+                )
+                fi = fi + fc
+                ti = ti - ri * ft
+                if n_new < K:
+                    c_partner[new + n_new] = PARTNER_FLAT
+                    if wp.static(TANG):
+                        c_ut[new + n_new] = ut_new
+                    n_new += 1
+                else:
+                    wp.atomic_add(errors, ERR_CONTACT_OVERFLOW, 1)
+                    errors[N_ERRORS + ERR_CONTACT_OVERFLOW] = i
+                n_fl += 1
+                if found == 0:
+                    began_fl += 1
+
+        if wp.static(FLOOR == FLOOR_BUMPY):
+            reach = ri + floor_radius
+            if xi[1] < reach:
+                k_lo = int(wp.floor((xi[0] - reach) / floor_spacing))
+                k_hi = int(wp.floor((xi[0] + reach) / floor_spacing))
+                m2 = real(2.0) * (mi * floor_mass) / (mi + floor_mass)
+                for kk in range(k_lo, k_hi + 1):
+                    k = kk
+                    if k < 0:
+                        k = k + floor_n
+                    elif k >= floor_n:
+                        k = k - floor_n
+                    d = vec2(fold(xi[0] - real(k) * floor_spacing, L), xi[1])
+                    d2 = wp.dot(d, d)
+                    if d2 < reach * reach and d2 > real(0.0):
+                        dist = wp.sqrt(d2)
+                        code = -3 - k
+                        ut = real(0.0)
+                        found = int(0)
+                        for s in range(n_old):
+                            if c_partner[old + s] == code:
+                                found = 1
+                                if wp.static(TANG):
+                                    ut = c_ut[old + s]
+                                break
+                        fc, ft, ut_new = contact_law(
+                            d / dist, reach - dist, vi, ri * wi, m2,
+                            k_n, eta_n, k_t, eta_t, mu, ut, dt,
+                        )
+                        fi = fi + fc
+                        ti = ti - ri * ft
+                        if n_new < K:
+                            c_partner[new + n_new] = code
+                            if wp.static(TANG):
+                                c_ut[new + n_new] = ut_new
+                            n_new += 1
+                        else:
+                            wp.atomic_add(errors, ERR_CONTACT_OVERFLOW, 1)
+                            errors[N_ERRORS + ERR_CONTACT_OVERFLOW] = i
+                        n_fl += 1
+                        if found == 0:
+                            began_fl += 1
+
+        f[i] = fi
+        tau[i] = ti
+        if commit != 0:
+            c_count[(1 - par) * n_all + i] = n_new
+            if n_pp > 0:
+                obs_pp_steps[i] = obs_pp_steps[i] + wp.int64(1)
+            if n_fl > 0:
+                obs_fl_steps[i] = obs_fl_steps[i] + wp.int64(1)
+            if n_pp + n_fl >= 2:
+                obs_multi_steps[i] = obs_multi_steps[i] + wp.int64(1)
+            if began_pp > 0:
+                obs_pp_begun[i] = obs_pp_begun[i] + wp.int64(began_pp)
+            if began_fl > 0:
+                obs_fl_begun[i] = obs_fl_begun[i] + wp.int64(began_fl)
+
+    @kernel
+    def contact_probe(
+        n: vec2, delta: real, dv: vec2, spin_sum: real, m2: real,
+        k_n: real, eta_n: real, k_t: real, eta_t: real, mu: real, ut: real, dt: real,
+        out_f: wp.array(dtype=vec2), out_s: wp.array(dtype=real),
+    ):
+        """One-thread wrapper around contact_law, for unit tests of the law itself."""
+        fc, ft, ut_new = contact_law(n, delta, dv, spin_sum, m2, k_n, eta_n, k_t, eta_t, mu, ut, dt)
+        out_f[0] = fc
+        out_s[0] = ft
+        out_s[1] = ut_new
+
+    # ------------------------------------------------------------ integration
+    @func
+    def accel(fi: vec2, inv_m: real, g: vec2):
+        return fi * inv_m + g
+
+    @func
+    def energy(m: real, inertia: real, v: vec2, w: real):
+        """Kinetic energy of one disk, eq. 6.4: m|v|^2/2 + I omega^2/2."""
+        return real(0.5) * m * wp.dot(v, v) + real(0.5) * inertia * w * w
+
+    @kernel
+    def store_acceleration(
+        f: wp.array(dtype=vec2),
+        tau: wp.array(dtype=real),
+        inv_mass: wp.array(dtype=real),
+        inv_inertia: wp.array(dtype=real),
+        replica: wp.array(dtype=wp.int32),
+        rep_g: wp.array(dtype=vec2),
+        # outputs
+        a: wp.array(dtype=vec2),
+        alpha: wp.array(dtype=real),
+    ):
+        i = wp.tid()
+        a[i] = accel(f[i], inv_mass[i], rep_g[replica[i]])
+        alpha[i] = tau[i] * inv_inertia[i]
+
+    @kernel
+    def ab2_update(
+        f: wp.array(dtype=vec2),
+        tau: wp.array(dtype=real),
+        mass: wp.array(dtype=real),
+        inertia: wp.array(dtype=real),
+        inv_mass: wp.array(dtype=real),
+        inv_inertia: wp.array(dtype=real),
+        replica: wp.array(dtype=wp.int32),
+        rep_g: wp.array(dtype=vec2),
+        dt: real,
+        L: real,
+        Ly: real,
+        half_skin: real,
+        x_ref: wp.array(dtype=vec2),
+        # State in/out:
+        x: wp.array(dtype=vec2),
+        v: wp.array(dtype=vec2),
+        w: wp.array(dtype=real),
+        a_prev: wp.array(dtype=vec2),
+        alpha_prev: wp.array(dtype=real),
+        obs_energy: wp.array(dtype=wp.float64),
+        flag: wp.array(dtype=wp.int32),
+    ):
+        """Second-order Adams-Bashforth for velocities, trapezoidal rule for positions (sec. 4.3):
+        v' = v + dt (3 a_n - a_{n-1}) / 2,  x' = x + dt (v + v') / 2; the same for omega.
+        The first step uses a_{-1} = a_0. Across the jump of the damping force at the start and
+        end of a contact the two-step formula is first order: e_n is off by about dt eta_n per
+        contact (0.7% at dt = tau_c/100, e_n = 0.7; see docs/design.md)."""
+        i = wp.tid()
+        a = accel(f[i], inv_mass[i], rep_g[replica[i]])
+        al = tau[i] * inv_inertia[i]
+        ap = a_prev[i]
+        alp = alpha_prev[i]
+        vo = v[i]
+        vn = vo + dt * (real(1.5) * a - real(0.5) * ap)
+        wn = w[i] + dt * (real(1.5) * al - real(0.5) * alp)
+        xn = wrap_position(x[i] + real(0.5) * dt * (vo + vn), L, Ly)
+        x[i] = xn
+        moved(xn, x_ref[i], L, Ly, half_skin, flag)
+        v[i] = vn
+        w[i] = wn
+        a_prev[i] = a
+        alpha_prev[i] = al
+        obs_energy[i] = obs_energy[i] + wp.float64(energy(mass[i], inertia[i], vn, wn))
+
+    @kernel
+    def gear_predict(
+        dt: real,
+        L: real,
+        Ly: real,
+        half_skin: real,
+        x_ref: wp.array(dtype=vec2),
+        flag: wp.array(dtype=wp.int32),
+        x: wp.array(dtype=vec2),
+        v: wp.array(dtype=vec2),
+        a: wp.array(dtype=vec2),
+        b: wp.array(dtype=vec2),
+        w: wp.array(dtype=real),
+        alpha: wp.array(dtype=real),
+        beta3: wp.array(dtype=real),
+    ):
+        """Gear predictor (Taylor/Pascal triangle) for (x, v, a, b = da/dt) and (omega, alpha, alpha')."""
+        i = wp.tid()
+        h2 = real(0.5) * dt * dt
+        h3 = dt * dt * dt / real(6.0)
+        ai = a[i]
+        bi = b[i]
+        xn = wrap_position(x[i] + dt * v[i] + h2 * ai + h3 * bi, L, Ly)
+        x[i] = xn
+        moved(xn, x_ref[i], L, Ly, half_skin, flag)
+        v[i] = v[i] + dt * ai + h2 * bi
+        a[i] = ai + dt * bi
+        al = alpha[i]
+        bt = beta3[i]
+        w[i] = w[i] + dt * al + h2 * bt
+        alpha[i] = al + dt * bt
+
+    @kernel
+    def gear_correct(
+        f: wp.array(dtype=vec2),
+        tau: wp.array(dtype=real),
+        mass: wp.array(dtype=real),
+        inertia: wp.array(dtype=real),
+        inv_mass: wp.array(dtype=real),
+        inv_inertia: wp.array(dtype=real),
+        replica: wp.array(dtype=wp.int32),
+        rep_g: wp.array(dtype=vec2),
+        dt: real,
+        L: real,
+        Ly: real,
+        x: wp.array(dtype=vec2),
+        v: wp.array(dtype=vec2),
+        a: wp.array(dtype=vec2),
+        b: wp.array(dtype=vec2),
+        w: wp.array(dtype=real),
+        alpha: wp.array(dtype=real),
+        beta3: wp.array(dtype=real),
+        obs_energy: wp.array(dtype=wp.float64),
+    ):
+        """Gear corrector, 4 values for a second-order equation (third order, section 6.1):
+        with D = (a_c - a_p) dt^2/2 in scaled variables, r_k += c_k D, c = (1/6, 5/6, 1, 1/3)."""
+        i = wp.tid()
+        ac = accel(f[i], inv_mass[i], rep_g[replica[i]])
+        da = ac - a[i]
+        x[i] = wrap_position(x[i] + (dt * dt / real(12.0)) * da, L, Ly)
+        vn = v[i] + (real(5.0) * dt / real(12.0)) * da
+        v[i] = vn
+        a[i] = ac
+        b[i] = b[i] + da / dt
+        alc = tau[i] * inv_inertia[i]
+        dal = alc - alpha[i]
+        wn = w[i] + (real(5.0) * dt / real(12.0)) * dal
+        w[i] = wn
+        alpha[i] = alc
+        beta3[i] = beta3[i] + dal / dt
+        obs_energy[i] = obs_energy[i] + wp.float64(energy(mass[i], inertia[i], vn, wn))
+
+    @kernel
+    def verlet_kick_drift(
+        dt: real,
+        L: real,
+        Ly: real,
+        half_skin: real,
+        x_ref: wp.array(dtype=vec2),
+        flag: wp.array(dtype=wp.int32),
+        x: wp.array(dtype=vec2),
+        v: wp.array(dtype=vec2),
+        w: wp.array(dtype=real),
+        a: wp.array(dtype=vec2),
+        alpha: wp.array(dtype=real),
+    ):
+        """Velocity Verlet, first half: v += a dt/2, omega += alpha dt/2, x += v dt."""
+        i = wp.tid()
+        vh = v[i] + real(0.5) * dt * a[i]
+        v[i] = vh
+        w[i] = w[i] + real(0.5) * dt * alpha[i]
+        xn = wrap_position(x[i] + dt * vh, L, Ly)
+        x[i] = xn
+        moved(xn, x_ref[i], L, Ly, half_skin, flag)
+
+    @kernel
+    def verlet_kick(
+        f: wp.array(dtype=vec2),
+        tau: wp.array(dtype=real),
+        mass: wp.array(dtype=real),
+        inertia: wp.array(dtype=real),
+        inv_mass: wp.array(dtype=real),
+        inv_inertia: wp.array(dtype=real),
+        replica: wp.array(dtype=wp.int32),
+        rep_g: wp.array(dtype=vec2),
+        dt: real,
+        v: wp.array(dtype=vec2),
+        w: wp.array(dtype=real),
+        a: wp.array(dtype=vec2),
+        alpha: wp.array(dtype=real),
+        obs_energy: wp.array(dtype=wp.float64),
+    ):
+        """Velocity Verlet, second half with the forces at the new positions (and half-step
+        velocities, as usual in DEM): v += a' dt/2, omega += alpha' dt/2."""
+        i = wp.tid()
+        an = accel(f[i], inv_mass[i], rep_g[replica[i]])
+        aln = tau[i] * inv_inertia[i]
+        vn = v[i] + real(0.5) * dt * an
+        wn = w[i] + real(0.5) * dt * aln
+        v[i] = vn
+        w[i] = wn
+        a[i] = an
+        alpha[i] = aln
+        obs_energy[i] = obs_energy[i] + wp.float64(energy(mass[i], inertia[i], vn, wn))
+
+    @kernel
+    def advance_step(step: wp.array(dtype=wp.int64)):
+        step[0] = step[0] + wp.int64(1)
+
+    @kernel
+    def health_check(
+        x: wp.array(dtype=vec2),
+        v: wp.array(dtype=vec2),
+        w: wp.array(dtype=real),
+        radius: wp.array(dtype=real),
+        max_step: real,
+        dt: real,
+        check_floor: int,
+        errors: wp.array(dtype=wp.int32),
+    ):
+        """Per-block checks: non-finite state, a disk moving more than max_step per step, a disk
+        whose centre went below the floor."""
+        i = wp.tid()
+        p = x[i]
+        u = v[i]
+        s = p[0] + p[1] + u[0] + u[1] + w[i]
+        if not wp.isfinite(s):
+            wp.atomic_add(errors, ERR_NONFINITE, 1)
+            errors[N_ERRORS + ERR_NONFINITE] = i
+            return
+        if wp.length(u) * dt > max_step:
+            wp.atomic_add(errors, ERR_TOO_FAST, 1)
+            errors[N_ERRORS + ERR_TOO_FAST] = i
+        if check_floor != 0:
+            if p[1] < real(0.0):
+                wp.atomic_add(errors, ERR_BELOW_FLOOR, 1)
+                errors[N_ERRORS + ERR_BELOW_FLOOR] = i
+
+    @kernel
+    def kinetic_energy(
+        mass: wp.array(dtype=real),
+        inertia: wp.array(dtype=real),
+        v: wp.array(dtype=vec2),
+        w: wp.array(dtype=real),
+        out: wp.array(dtype=wp.float64),
+    ):
+        i = wp.tid()
+        out[i] = wp.float64(energy(mass[i], inertia[i], v[i], w[i]))
+
+    return KernelSet(
+        real=real,
+        vec2=vec2,
+        check_displacement=check_displacement,
+        clear_cells=clear_cells,
+        bin_particles=bin_particles,
+        build_neighbors=build_neighbors,
+        finish_rebuild=finish_rebuild,
+        eval_forces=eval_forces,
+        store_acceleration=store_acceleration,
+        ab2_update=ab2_update,
+        gear_predict=gear_predict,
+        gear_correct=gear_correct,
+        verlet_kick_drift=verlet_kick_drift,
+        verlet_kick=verlet_kick,
+        advance_step=advance_step,
+        health_check=health_check,
+        kinetic_energy=kinetic_energy,
+        contact_probe=contact_probe,
+    )
