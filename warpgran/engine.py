@@ -294,7 +294,7 @@ class Simulation:
             k.eval_forces, self.n,
             [self.radius, self.mass, self.replica, self.rep_kn, self.rep_etan, self.rep_kt, self.rep_etat,
              self.rep_mu, R(self.L), R(self.Ly), self.floor_n, R(self.floor_spacing), R(self.floor_radius),
-             R(self.floor_mass), R(self.dt), commit, self.K,
+             R(self.floor_mass), R(self.dt), R(1.0 if self.integrator == "verlet" else 0.5), commit, self.K,
              self.x, self.v, self.w, self.step_counter, self.nbr, self.nbr_count, self.max_nbr,
              self.c_partner, self.c_ut, self.c_count,
              self.f, self.tau, self.obs_pp_steps, self.obs_fl_steps, self.obs_multi_steps,
@@ -444,6 +444,15 @@ class Simulation:
             "omega": self.w.numpy().astype(np.float64),
         }
 
+    def evaluate_forces(self) -> tuple[np.ndarray, np.ndarray]:
+        """Contact forces and torques at the current state, without advancing anything.
+
+        Returns (f, tau) of shapes (n, 2) and (n,): the contact part only (no gravity).
+        """
+        self._neighbors()
+        self._forces(0)
+        return self.f.numpy().astype(np.float64), self.tau.numpy().astype(np.float64)
+
     def kinetic_energy(self) -> np.ndarray:
         """Kinetic energy of every disk now, eq. 6.4, shape (n,)."""
         self._launch(self.k.kinetic_energy, self.n, [self.mass, self.inertia, self.v, self.w, self._ke])
@@ -482,6 +491,42 @@ class Simulation:
         count = self.c_count.numpy().reshape(2, n)[par]
         ut = self.c_ut.numpy().reshape(2, n, k)[par] if self.tangential else np.zeros((n, k))
         return [(i, int(partner[i, s]), float(ut[i, s])) for i in range(n) for s in range(count[i])]
+
+    def elastic_energy(self) -> float:
+        """Energy stored in the normal springs now (host-side, from the contact table).
+
+        A contact with mass factor m2 (2M, or m on the flat floor) stores m2 k_n Delta^2 / 2;
+        disk-disk pairs are counted once. Tangential springs are not included (they are exact
+        only for mu = 0 or in sliding-free contacts). For tests and diagnostics, not the hot path.
+        """
+        s = self.state()
+        x = s["x"]
+        r = 0.5 * self.scene.diameter
+        m = self.scene.mass
+        kn = np.array([mm.k_n for mm in self.materials])[self.scene.replica]
+        total = 0.0
+        fl = self.scene.floor
+        for i, j, _ in self.contacts():
+            if j >= 0:
+                if j < i:
+                    continue
+                d = x[i] - x[j]
+                d[0] -= self.L * np.round(d[0] / self.L)
+                if self.Ly > 0:
+                    d[1] -= self.Ly * np.round(d[1] / self.Ly)
+                delta = r[i] + r[j] - np.hypot(*d)
+                m2 = 2 * m[i] * m[j] / (m[i] + m[j])
+            elif j == K.PARTNER_FLAT:
+                delta, m2 = r[i] - x[i, 1], m[i]
+            else:
+                k = -3 - j
+                d = x[i] - np.array([k * fl.spacing, 0.0])
+                d[0] -= self.L * np.round(d[0] / self.L)
+                delta = r[i] + 0.5 * fl.diameter - np.hypot(*d)
+                m2 = 2 * m[i] * fl.mass / (m[i] + fl.mass)
+            if delta > 0:
+                total += 0.5 * m2 * kn[i] * delta**2
+        return total
 
     @property
     def n_builds(self) -> int:

@@ -158,14 +158,27 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
         mu: real,
         ut: real,
         dt: real,
+        lead: real,
     ):
         """Force on disk i from a contact, eqs. 3.2-3.7.
 
         n: unit normal from the partner to i; delta: overlap (3.1); dv = c_i - c_j;
-        spin_sum = (sigma_i omega_i + sigma_j omega_j)/2, so that the contact point's relative
-        velocity (3.2) has v_t = t.dv - spin_sum with t = (-n_y, n_x) (3.3); m2 = 2M (or m for
-        the flat floor). ut is u_t (3.4) before this step; it advances by v_t dt first.
-        Returns (force on i, F_t, new u_t). The torque on i is -sigma_i/2 F_t.
+        spin_sum = a_i omega_i + a_j omega_j with the lever arms a = sigma/2 - delta/2 (see
+        below), so that the contact point's relative velocity (3.2) has v_t = t.dv - spin_sum
+        with t = (-n_y, n_x) (3.3); m2 = 2M (or m for the flat floor).
+
+        u_t (3.4) is integrated with the time-centring of the integrator's velocities: ``ut``
+        is the stored U and the spring sees u_t = U + lead dt v_t, then U advances by dt v_t.
+        lead = 1/2 (AB2, Gear: v at t_n) is the trapezoidal rule, lead = 1 (Verlet: v at
+        t_n - dt/2) the midpoint rule; both second order. (A plain u_t += v_t dt with
+        synchronous velocities lags by dt/2 and adds k_t dt/2 of tangential damping: beta is
+        then 2.5% low at dt = tau_c/100.) Returns (force on i, F_t, new U); the torque on i
+        is -a_i F_t.
+
+        Lever arms: eq. 3.2 writes sigma_i/2; we measure them to the middle of the overlap,
+        a_i = sigma_i/2 - delta/2, so that a_i + a_j = |r_ij| and the contact torques conserve
+        total angular momentum (orbital + spin) exactly. The two differ by delta/2 = O(1/k_n^(1/2))
+        and coincide in the hard-sphere limit.
         """
         t = vec2(-n[1], n[0])
         v_n = wp.dot(n, dv)
@@ -175,14 +188,14 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
         if wp.static(TANG):
             v_t = wp.dot(t, dv) - spin_sum
             ut_new = ut + v_t * dt  # eq. 3.4
-            h = -m2 * (k_t * ut_new + eta_t * v_t)  # eq. 3.7
+            h = -m2 * (k_t * (ut + lead * dt * v_t) + eta_t * v_t)  # eq. 3.7
             cap = mu * wp.abs(f_n)
             f_t = h
             if wp.abs(h) > cap:  # eq. 3.6: Coulomb slider
                 f_t = wp.sign(h) * cap
                 if wp.static(CUNDALL):
                     if k_t > real(0.0):
-                        ut_new = -(f_t / m2 + eta_t * v_t) / k_t
+                        ut_new = -(f_t / m2 + eta_t * v_t) / k_t + (real(1.0) - lead) * dt * v_t
         return f_n * n + f_t * t, f_t, ut_new
 
     # ------------------------------------------------------- neighbour search
@@ -310,6 +323,7 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
         floor_radius: real,
         floor_mass: real,
         dt: real,
+        lead: real,
         commit: int,
         K: int,
         # State in:
@@ -362,7 +376,8 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
         for q in range(nbr_count[i]):
             j = nbr[i * max_nbr + q]
             d = min_image(xi - x[j], L, Ly)
-            rs = ri + radius[j]
+            rj = radius[j]
+            rs = ri + rj
             d2 = wp.dot(d, d)
             if d2 < rs * rs:
                 if d2 == real(0.0):
@@ -381,12 +396,15 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
                         if wp.static(TANG):
                             ut = c_ut[old + s]
                         break
+                delta = rs - dist
+                ai = ri - real(0.5) * delta
+                aj = rj - real(0.5) * delta
                 fc, ft, ut_new = contact_law(
-                    nrm, rs - dist, vi - v[j], ri * wi + radius[j] * w[j], m2,
-                    k_n, eta_n, k_t, eta_t, mu, ut, dt,
+                    nrm, delta, vi - v[j], ai * wi + aj * w[j], m2,
+                    k_n, eta_n, k_t, eta_t, mu, ut, dt, lead,
                 )
                 fi = fi + fc
-                ti = ti - ri * ft
+                ti = ti - ai * ft
                 if n_new < K:
                     c_partner[new + n_new] = j
                     if wp.static(TANG):
@@ -410,12 +428,13 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
                             ut = c_ut[old + s]
                         break
                 # flat floor: 2M replaced by m (section 4.3.2, footnote 2)
+                ai = real(0.5) * (ri + xi[1])  # r_i - delta/2
                 fc, ft, ut_new = contact_law(
-                    vec2(ZERO, real(1.0)), ri - xi[1], vi, ri * wi, mi,
-                    k_n, eta_n, k_t, eta_t, mu, ut, dt,
+                    vec2(ZERO, real(1.0)), ri - xi[1], vi, ai * wi, mi,
+                    k_n, eta_n, k_t, eta_t, mu, ut, dt, lead,
                 )
                 fi = fi + fc
-                ti = ti - ri * ft
+                ti = ti - ai * ft
                 if n_new < K:
                     c_partner[new + n_new] = PARTNER_FLAT
                     if wp.static(TANG):
@@ -453,12 +472,13 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
                                 if wp.static(TANG):
                                     ut = c_ut[old + s]
                                 break
+                        ai = ri - real(0.5) * (reach - dist)
                         fc, ft, ut_new = contact_law(
-                            d / dist, reach - dist, vi, ri * wi, m2,
-                            k_n, eta_n, k_t, eta_t, mu, ut, dt,
+                            d / dist, reach - dist, vi, ai * wi, m2,
+                            k_n, eta_n, k_t, eta_t, mu, ut, dt, lead,
                         )
                         fi = fi + fc
-                        ti = ti - ri * ft
+                        ti = ti - ai * ft
                         if n_new < K:
                             c_partner[new + n_new] = code
                             if wp.static(TANG):
@@ -489,11 +509,11 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
     @kernel
     def contact_probe(
         n: vec2, delta: real, dv: vec2, spin_sum: real, m2: real,
-        k_n: real, eta_n: real, k_t: real, eta_t: real, mu: real, ut: real, dt: real,
+        k_n: real, eta_n: real, k_t: real, eta_t: real, mu: real, ut: real, dt: real, lead: real,
         out_f: wp.array(dtype=vec2), out_s: wp.array(dtype=real),
     ):
         """One-thread wrapper around contact_law, for unit tests of the law itself."""
-        fc, ft, ut_new = contact_law(n, delta, dv, spin_sum, m2, k_n, eta_n, k_t, eta_t, mu, ut, dt)
+        fc, ft, ut_new = contact_law(n, delta, dv, spin_sum, m2, k_n, eta_n, k_t, eta_t, mu, ut, dt, lead)
         out_f[0] = fc
         out_s[0] = ft
         out_s[1] = ut_new

@@ -396,8 +396,8 @@ def ball_on_floor(
 ) -> Scene:
     """One disk falling onto the floor (flat: y = 0; bumpy: onto the top of floor disk 0).
 
-    It starts just above contact (gap 1e-6) moving down at v0 unless ``height`` (of its lowest
-    point above contact) is given, in which case it starts at rest there. g = 0 gives the wall
+    It starts exactly at contact moving down at v0 (impact speed v0), unless ``height`` (of its
+    lowest point above contact) is given, in which case it starts at rest there. g = 0 gives the wall
     collision without gravity (section 4.3.2, footnote 2).
     """
     r = 0.5 * diameter
@@ -412,7 +412,7 @@ def ball_on_floor(
     else:
         raise ParameterError(f"floor = {floor!r} is invalid: allowed values are 'flat', 'bumpy'")
     if height is None:
-        y, vy = y_contact + 1e-6, -abs(v0)
+        y, vy = y_contact, -abs(v0)
     else:
         y, vy = y_contact + height, 0.0
     return Scene(

@@ -1,0 +1,60 @@
+"""A disk against the floor: section 4.3.2 footnote 2 and Appendix B."""
+
+import math
+
+import numpy as np
+import pytest
+
+from warpgran import material as M
+from warpgran import scene as S
+from warpgran.engine import Simulation
+
+from helpers import trace, zero_crossings
+
+
+@pytest.mark.parametrize("integrator", ["ab2", "gear3", "verlet"])
+@pytest.mark.parametrize("floor", ["flat", "bumpy"])
+def test_wall_restitution_and_duration(floor, integrator, table61):
+    mat = table61
+    w = mat.wall() if floor == "flat" else mat.wall(m_f=1.0)
+    sc = S.ball_on_floor(v0=1.0, floor=floor, g=0.0)
+    sim = Simulation(sc, mat, integrator=integrator, dt=mat.tau_c / 100 * 1.0137, use_graph=False)
+    y_contact = 0.5 if floor == "flat" else 1.0
+    t, z = trace(sim, int(2 * w.tau / sim.dt), lambda s: y_contact - s["x"][0, 1])
+    t0, t1 = zero_crossings(t, z)[:2]
+    assert t1 - t0 == pytest.approx(w.tau, rel=5e-3)  # tau_w = pi / sqrt(k_n - eta_n^2/4)
+    vy = sim.state()["v"][0, 1]
+    assert vy == pytest.approx(w.e, rel=7e-3)  # e_w = exp(-eta_n tau_w / 2)
+    obs = sim.observables()
+    assert obs.begun_floor[0] == 1 and obs.begun_pp[0] == 0
+    assert obs.steps_floor[0] * sim.dt == pytest.approx(w.tau, abs=1.5 * sim.dt)
+
+
+def _stays(mat, v0, g=1.0):
+    """Drop on the flat floor at impact speed v0: does the disk stay in contact (App. B)?"""
+    sc = S.ball_on_floor(v0=v0, floor="flat", g=g)
+    sim = Simulation(sc, mat, integrator="gear3", use_graph=False)
+    tau = mat.wall().tau
+    _, z = trace(sim, int(3 * tau / sim.dt), lambda s: 0.5 - s["x"][0, 1])
+    first = np.argmax(z > 0)
+    assert z[first] > 0
+    return bool(np.all(z[first:] > 0))
+
+
+@pytest.mark.parametrize("k_n", [5e4, 8e5])
+def test_critical_impact_velocity(k_n):
+    mat = M.from_restitution(0.7, 0.7, k_n, 0.5)
+    vc = M.critical_impact_velocity(mat.k_n, mat.eta_n)
+    assert vc * math.sqrt(k_n) == pytest.approx(M.critical_impact_velocity(5e4, M.TABLE_6_1.eta_n) * math.sqrt(5e4))
+    assert _stays(mat, 0.8 * vc)
+    assert not _stays(mat, 1.25 * vc)
+
+
+def test_resting_disk_settles_at_g_over_kn(table61):
+    # eq. 4.4: the steady overlap of a disk resting on the flat floor is g/k_n
+    sc = S.ball_on_floor(v0=0.01, floor="flat", g=1.0)
+    sim = Simulation(sc, table61, integrator="gear3")
+    sim.run(20000)
+    s = sim.state()
+    assert 0.5 - s["x"][0, 1] == pytest.approx(1.0 / table61.k_n, rel=1e-6)
+    assert abs(s["v"][0, 1]) < 1e-9
