@@ -1,6 +1,6 @@
 """The simulation: a Scene and a Material on a device, stepped by Warp kernels.
 
-A step is a short recipe of kernel launches (see :meth:`Simulation._launch_step`):
+A step is a short recipe of kernel launches (see :meth:`Simulation._launch_steps`):
 
     integrator pre-force (Gear predictor / Verlet kick-drift)
     -> neighbour-list check and, if a disk moved more than skin/2, rebuild (device-side flag)
@@ -304,36 +304,47 @@ class Simulation:
     def _body(self):
         return [self.mass, self.inertia, self.inv_mass, self.inv_inertia, self.replica, self.rep_g]
 
-    def _launch_step(self):
+    def _launch_steps(self, count: int):
+        """Launch ``count`` steps. Between two force evaluations, the Gear corrector of one step
+        and the predictor of the next (and Verlet's two half kicks) run as one fused kernel;
+        the state after the last step is fully corrected."""
         k, R, n = self.k, self.k.real, self.n
         dt, L, Ly = R(self.dt), R(self.L), R(self.Ly)
         chk = [R(0.5 * self.skin), self.x_ref, self.rebuild_flag]
-        if self.integrator == "ab2":
-            self._neighbors()
-            self._forces(1)
-            self._launch(
-                k.ab2_update, n,
-                [self.f, self.tau, *self._body(), dt, L, Ly, R(0.5 * self.skin), self.x_ref,
-                 self.x, self.v, self.w, self.a, self.alpha, self.obs_energy, self.rebuild_flag],
-            )
-        elif self.integrator == "gear3":
-            self._launch(k.gear_predict, n, [dt, L, Ly, *chk, self.x, self.v, self.a, self.b, self.w, self.alpha, self.beta3])
-            self._neighbors()
-            self._forces(1)
-            self._launch(
-                k.gear_correct, n,
-                [self.f, self.tau, *self._body(), dt, L, Ly, self.x, self.v, self.a, self.b, self.w, self.alpha,
-                 self.beta3, self.obs_energy],
-            )
-        else:
-            self._launch(k.verlet_kick_drift, n, [dt, L, Ly, *chk, self.x, self.v, self.w, self.a, self.alpha])
-            self._neighbors()
-            self._forces(1)
-            self._launch(
-                k.verlet_kick, n,
-                [self.f, self.tau, *self._body(), dt, self.v, self.w, self.a, self.alpha, self.obs_energy],
-            )
-        self._launch(k.advance_step, 1, [self.step_counter])
+        body = [self.f, self.tau, *self._body(), dt, L, Ly]
+        for s in range(count):
+            last = s == count - 1
+            if self.integrator == "ab2":
+                self._neighbors()
+                self._forces(1)
+                self._launch(
+                    k.ab2_update, n,
+                    [*body, *chk[:2], self.x, self.v, self.w, self.a, self.alpha, self.obs_energy, self.rebuild_flag],
+                )
+            elif self.integrator == "gear3":
+                gear = [self.x, self.v, self.a, self.b, self.w, self.alpha, self.beta3]
+                if s == 0:
+                    self._launch(k.gear_predict, n, [dt, L, Ly, *chk, *gear])
+                self._neighbors()
+                self._forces(1)
+                if last:
+                    self._launch(k.gear_correct, n, [*body, *gear, self.obs_energy])
+                else:
+                    self._launch(k.gear_correct_predict, n, [*body, *chk, *gear, self.obs_energy])
+            else:
+                verlet = [self.x, self.v, self.w, self.a, self.alpha]
+                if s == 0:
+                    self._launch(k.verlet_kick_drift, n, [dt, L, Ly, *chk, *verlet])
+                self._neighbors()
+                self._forces(1)
+                if last:
+                    self._launch(
+                        k.verlet_kick, n,
+                        [*body[:-2], self.v, self.w, self.a, self.alpha, self.obs_energy],
+                    )
+                else:
+                    self._launch(k.verlet_kick_kick_drift, n, [*body, *chk, *verlet, self.obs_energy])
+            self._launch(k.advance_step, 1, [self.step_counter])
 
     def _prime(self):
         """Build the neighbour list and the accelerations of the initial state (no commit)."""
@@ -357,8 +368,7 @@ class Simulation:
 
     def _capture(self):
         with wp.ScopedCapture(device=self.device) as cap:
-            for _ in range(self.block):
-                self._launch_step()
+            self._launch_steps(self.block)
         self._graph = cap.graph
 
     def run(self, steps: int, check_every: int = 1) -> None:
@@ -377,12 +387,11 @@ class Simulation:
             if self.use_graph:
                 wp.capture_launch(self._graph)
             else:
-                for _ in range(self.block):
-                    self._launch_step()
+                self._launch_steps(self.block)
             if (b + 1) % check_every == 0:
                 self.check()
-        for _ in range(rest):
-            self._launch_step()
+        if rest:
+            self._launch_steps(rest)
         self.check()
         self.wall_time += time.perf_counter() - t0
 

@@ -68,6 +68,8 @@ class KernelSet:
     ab2_update: object
     gear_predict: object
     gear_correct: object
+    gear_correct_predict: object
+    verlet_kick_kick_drift: object
     verlet_kick_drift: object
     verlet_kick: object
     advance_step: object
@@ -305,8 +307,9 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
         n_builds[0] = n_builds[0] + wp.int64(1)
 
     # --------------------------------------------------------------- contacts
-    @kernel
-    def eval_forces(
+    @func
+    def force_one(
+        i: int,
         # Model:
         radius: wp.array(dtype=real),
         mass: wp.array(dtype=real),
@@ -349,7 +352,6 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
         errors: wp.array(dtype=wp.int32),
     ):
         """Gather the contact forces and torques on disk i (eqs. 3.1-3.7) and carry u_t."""
-        i = wp.tid()
         n_all = x.shape[0]
         par = int(step[0] % wp.int64(2))
         old = (par * n_all + i) * K
@@ -507,6 +509,52 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
                 obs_fl_begun[i] = obs_fl_begun[i] + wp.int64(began_fl)
 
     @kernel
+    def eval_forces(
+        # Model:
+        radius: wp.array(dtype=real),
+        mass: wp.array(dtype=real),
+        replica: wp.array(dtype=wp.int32),
+        rep_kn: wp.array(dtype=real),
+        rep_etan: wp.array(dtype=real),
+        rep_kt: wp.array(dtype=real),
+        rep_etat: wp.array(dtype=real),
+        rep_mu: wp.array(dtype=real),
+        L: real,
+        Ly: real,
+        floor_n: int,
+        floor_spacing: real,
+        floor_radius: real,
+        floor_mass: real,
+        dt: real,
+        lead: real,
+        commit: int,
+        K: int,
+        # State in:
+        x: wp.array(dtype=vec2),
+        v: wp.array(dtype=vec2),
+        w: wp.array(dtype=real),
+        step: wp.array(dtype=wp.int64),
+        nbr: wp.array(dtype=wp.int32),
+        nbr_count: wp.array(dtype=wp.int32),
+        max_nbr: int,
+        # contacts (both buffers), in and out:
+        c_partner: wp.array(dtype=wp.int32),
+        c_ut: wp.array(dtype=real),
+        c_count: wp.array(dtype=wp.int32),
+        # outputs:
+        f: wp.array(dtype=vec2),
+        tau: wp.array(dtype=real),
+        obs_pp_steps: wp.array(dtype=wp.int64),
+        obs_fl_steps: wp.array(dtype=wp.int64),
+        obs_multi_steps: wp.array(dtype=wp.int64),
+        obs_pp_begun: wp.array(dtype=wp.int64),
+        obs_fl_begun: wp.array(dtype=wp.int64),
+        errors: wp.array(dtype=wp.int32),
+    ):
+        """Contact forces and torques, one thread per disk (see force_one)."""
+        force_one(wp.tid(), radius, mass, replica, rep_kn, rep_etan, rep_kt, rep_etat, rep_mu, L, Ly, floor_n, floor_spacing, floor_radius, floor_mass, dt, lead, commit, K, x, v, w, step, nbr, nbr_count, max_nbr, c_partner, c_ut, c_count, f, tau, obs_pp_steps, obs_fl_steps, obs_multi_steps, obs_pp_begun, obs_fl_begun, errors)
+
+    @kernel
     def contact_probe(
         n: vec2, delta: real, dv: vec2, spin_sum: real, m2: real,
         k_n: real, eta_n: real, k_t: real, eta_t: real, mu: real, ut: real, dt: real, lead: real,
@@ -653,14 +701,104 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
         vn = v[i] + (real(5.0) * dt / real(12.0)) * da
         v[i] = vn
         a[i] = ac
-        b[i] = b[i] + da / dt
+        b[i] = b[i] + da * (real(1.0) / dt)
         alc = tau[i] * inv_inertia[i]
         dal = alc - alpha[i]
         wn = w[i] + (real(5.0) * dt / real(12.0)) * dal
         w[i] = wn
         alpha[i] = alc
-        beta3[i] = beta3[i] + dal / dt
+        beta3[i] = beta3[i] + dal * (real(1.0) / dt)
         obs_energy[i] = obs_energy[i] + wp.float64(energy(mass[i], inertia[i], vn, wn))
+
+    @kernel
+    def gear_correct_predict(
+        f: wp.array(dtype=vec2),
+        tau: wp.array(dtype=real),
+        mass: wp.array(dtype=real),
+        inertia: wp.array(dtype=real),
+        inv_mass: wp.array(dtype=real),
+        inv_inertia: wp.array(dtype=real),
+        replica: wp.array(dtype=wp.int32),
+        rep_g: wp.array(dtype=vec2),
+        dt: real,
+        L: real,
+        Ly: real,
+        half_skin: real,
+        x_ref: wp.array(dtype=vec2),
+        flag: wp.array(dtype=wp.int32),
+        x: wp.array(dtype=vec2),
+        v: wp.array(dtype=vec2),
+        a: wp.array(dtype=vec2),
+        b: wp.array(dtype=vec2),
+        w: wp.array(dtype=real),
+        alpha: wp.array(dtype=real),
+        beta3: wp.array(dtype=real),
+        obs_energy: wp.array(dtype=wp.float64),
+    ):
+        """gear_correct of this step followed by gear_predict of the next, in one pass (the
+        same arithmetic, in the same order, as the two kernels: results are bit-identical)."""
+        i = wp.tid()
+        h2 = real(0.5) * dt * dt
+        h3 = dt * dt * dt / real(6.0)
+        ac = accel(f[i], inv_mass[i], rep_g[replica[i]])
+        da = ac - a[i]
+        xc = wrap_position(x[i] + (dt * dt / real(12.0)) * da, L, Ly)
+        vc = v[i] + (real(5.0) * dt / real(12.0)) * da
+        inv_dt = real(1.0) / dt
+        bc = b[i] + da * inv_dt
+        alc = tau[i] * inv_inertia[i]
+        dal = alc - alpha[i]
+        wc = w[i] + (real(5.0) * dt / real(12.0)) * dal
+        btc = beta3[i] + dal * inv_dt
+        obs_energy[i] = obs_energy[i] + wp.float64(energy(mass[i], inertia[i], vc, wc))
+        xn = wrap_position(xc + dt * vc + h2 * ac + h3 * bc, L, Ly)
+        x[i] = xn
+        moved(xn, x_ref[i], L, Ly, half_skin, flag)
+        v[i] = vc + dt * ac + h2 * bc
+        a[i] = ac + dt * bc
+        b[i] = bc
+        w[i] = wc + dt * alc + h2 * btc
+        alpha[i] = alc + dt * btc
+        beta3[i] = btc
+
+    @kernel
+    def verlet_kick_kick_drift(
+        f: wp.array(dtype=vec2),
+        tau: wp.array(dtype=real),
+        mass: wp.array(dtype=real),
+        inertia: wp.array(dtype=real),
+        inv_mass: wp.array(dtype=real),
+        inv_inertia: wp.array(dtype=real),
+        replica: wp.array(dtype=wp.int32),
+        rep_g: wp.array(dtype=vec2),
+        dt: real,
+        L: real,
+        Ly: real,
+        half_skin: real,
+        x_ref: wp.array(dtype=vec2),
+        flag: wp.array(dtype=wp.int32),
+        x: wp.array(dtype=vec2),
+        v: wp.array(dtype=vec2),
+        w: wp.array(dtype=real),
+        a: wp.array(dtype=vec2),
+        alpha: wp.array(dtype=real),
+        obs_energy: wp.array(dtype=wp.float64),
+    ):
+        """verlet_kick of this step followed by verlet_kick_drift of the next (bit-identical)."""
+        i = wp.tid()
+        an = accel(f[i], inv_mass[i], rep_g[replica[i]])
+        aln = tau[i] * inv_inertia[i]
+        vn = v[i] + real(0.5) * dt * an
+        wn = w[i] + real(0.5) * dt * aln
+        a[i] = an
+        alpha[i] = aln
+        obs_energy[i] = obs_energy[i] + wp.float64(energy(mass[i], inertia[i], vn, wn))
+        vh = vn + real(0.5) * dt * an
+        v[i] = vh
+        w[i] = wn + real(0.5) * dt * aln
+        xn = wrap_position(x[i] + dt * vh, L, Ly)
+        x[i] = xn
+        moved(xn, x_ref[i], L, Ly, half_skin, flag)
 
     @kernel
     def verlet_kick_drift(
@@ -772,6 +910,8 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
         ab2_update=ab2_update,
         gear_predict=gear_predict,
         gear_correct=gear_correct,
+        gear_correct_predict=gear_correct_predict,
+        verlet_kick_kick_drift=verlet_kick_kick_drift,
         verlet_kick_drift=verlet_kick_drift,
         verlet_kick=verlet_kick,
         advance_step=advance_step,

@@ -1,0 +1,75 @@
+"""Physics checks on a CUDA device (the GPU machine has no CPU compiler for Warp).
+
+Run: python scripts/gpu_check.py [--device cuda:0]. Prints one line per check and exits 1 on failure.
+The same checks run on the CPU in tests/; here they guard the CUDA code path.
+"""
+
+import argparse
+import sys
+
+import numpy as np
+
+from warpgran import material as M
+from warpgran import scene as S
+from warpgran.engine import Simulation
+
+
+def main() -> int:
+    p = argparse.ArgumentParser()
+    p.add_argument("--device", default="cuda")
+    dev = p.parse_args().device
+    ok = True
+
+    def report(name, good, detail):
+        nonlocal ok
+        ok &= bool(good)
+        print(f"{'PASS' if good else 'FAIL'}  {name}: {detail}", flush=True)
+
+    mat = M.TABLE_6_1
+    for integ in ("ab2", "gear3", "verlet"):
+        for prec in ("float64", "float32"):
+            sc = S.binary_collision(v_rel=1.0, gap=0.0123)
+            sim = Simulation(sc, mat, integrator=integ, dt=mat.tau_c / 100, device=dev, precision=prec)
+            sim.run(300)
+            v = sim.state()["v"]
+            e = v[1, 0] - v[0, 0]
+            tol = 7e-3 if prec == "float64" else 1e-2
+            report(f"head-on e_n {integ} {prec}", abs(e / mat.e_n - 1) < tol, f"e_n = {e:.6f} (eq. 3.19: {mat.e_n:.6f})")
+
+    sc = S.ball_on_floor(v0=1.0, floor="bumpy", g=0.0)
+    sim = Simulation(sc, mat, integrator="gear3", device=dev)
+    sim.run(400)
+    vy = sim.state()["v"][0, 1]
+    report("floor disk e_w gear3", abs(vy / mat.wall().e - 1) < 5e-3, f"{vy:.6f} vs {mat.wall().e:.6f}")
+
+    scenes = [S.slope(20, st, floor="bumpy", n_s=20, seed=sd) for st, sd in ((0.45, 0), (0.3, 1), (0.45, 2))]
+    batch = Simulation(S.Scene.stack(scenes), mat, integrator="gear3", device=dev)
+    batch.run(2000)
+    worst = 0.0
+    for r, sc in enumerate(scenes):
+        single = Simulation(sc, mat, integrator="gear3", device=dev)
+        single.run(2000)
+        sel = batch.scene.replica == r
+        worst = max(worst, np.abs(batch.state()["x"][sel] - single.state()["x"]).max())
+    # GPU: neighbour order comes from atomics, so sums may differ in the last bits
+    report("batched replica = single run (2000 steps)", worst < 1e-9, f"max |dx| = {worst:.2e}")
+
+    mat1 = M.from_restitution(1.0, 1.0, 5e4, 0.0)
+    sc = S.gas(400, 28.0, 28.0, speed=1.0, seed=1)
+    sim = Simulation(sc, mat1, integrator="verlet", device=dev)
+    e0 = sim.kinetic_energy().sum() + sim.elastic_energy()
+    sim.run(20000)
+    e1 = sim.kinetic_energy().sum() + sim.elastic_energy()
+    report("elastic gas energy (verlet, 2e4 steps)", abs(e1 / e0 - 1) < 1e-4, f"rel. change {e1 / e0 - 1:.2e}")
+
+    sc = S.slope(1000, 0.45, floor="bumpy", n_s=1000, seed=0)
+    sim = Simulation(sc, mat, integrator="gear3", device=dev)
+    sim.run(20000)
+    E = sim.mean_energy()[0]
+    # CPU reference, same seed: E(t=2) = 1.1642 (chaotic, so only roughly equal)
+    report("long slope E(t=2)", abs(E - 1.1642) < 0.05, f"E = {E:.4f} (CPU: 1.1642)")
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,206 @@
+"""Benchmarks: particle-steps per second of the thesis' scenes, side by side with LAMMPS.
+
+    python -m warpgran.bench [--scene NAME ...] [--device cpu|cuda] [--steps K]
+                             [--precision float64|float32] [--integrator gear3] [--json FILE]
+                             [--lammps] [--lammps-np 1 2] [--cold]
+
+Scenes (issue 4):
+  long_slope   chapter 6: bumpy floor, L = 1002, N = 1000, sin theta = 0.45 (Table 6.1, dt = 1e-4)
+  collisional  chapter 4: bumpy floor, L = 50.1, N = 50, sin theta = 0.45
+  phase_batch  1000 replicas of the phase-diagram system (L = 20.04, rho = 1.0) in one batch
+  dense_pack   a polydisperse dense gas of 1e6 disks (GPU scale; --n to shrink it)
+
+Every scene starts from its initial condition, runs ``--warmup`` steps untimed (compile, graph
+capture, the first rebuilds) and then ``--steps`` timed steps. ``particle_steps_per_s`` counts
+flowing disks only (floor disks are not particles here; LAMMPS' floor atoms are not counted
+either). With ``--lammps`` the same scene, from the same arrays, runs in LAMMPS
+(``apt-get install -y lammps``) in the same process and the ratio is printed.
+Numbers are noisy on shared machines: compare ratios from one run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import platform
+import resource
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+SCENES = ("long_slope", "collisional", "phase_batch", "dense_pack")
+
+
+def build_scene(name: str, seed: int = 0, n: int | None = None):
+    from . import scene as S
+
+    if name == "long_slope":
+        return S.slope(1000, 0.45, floor="bumpy", n_s=1000, seed=seed, name=name)
+    if name == "collisional":
+        return S.slope(50, 0.45, floor="bumpy", n_s=50, seed=seed, name=name)
+    if name == "phase_batch":
+        reps = n or 1000
+        return S.Scene.stack([S.slope(20, 0.45, floor="bumpy", n_s=20, seed=seed + r) for r in range(reps)])
+    if name == "dense_pack":
+        n_disks = n or 1_000_000
+        side = math.sqrt(n_disks / 0.75)  # ~0.6 packing fraction for diameters in [0.8, 1]
+        return S.gas(n_disks, side, side, speed=0.5, diameters=(0.8, 1.0), seed=seed)
+    raise SystemExit(f"unknown scene {name!r}: choose from {', '.join(SCENES)}")
+
+
+def peak_memory_mb(device) -> float:
+    if getattr(device, "is_cuda", False):
+        import warp as wp
+
+        try:
+            return wp.get_mempool_used_mem_high(device) / 2**20
+        except Exception:  # noqa: BLE001 - older Warp
+            return float("nan")
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def run_warpgran(name, device, precision, integrator, steps, warmup, n=None, seed=0) -> dict:
+    import warp as wp
+
+    from .engine import Simulation
+    from .material import TABLE_6_1
+
+    sc = build_scene(name, seed=seed, n=n)
+    t0 = time.perf_counter()
+    sim = Simulation(sc, TABLE_6_1, integrator=integrator, dt=1e-4, device=device, precision=precision)
+    setup_s = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    sim.run(warmup)
+    wp.synchronize_device(sim.device)
+    warm_s = time.perf_counter() - t0
+    builds0 = sim.n_builds
+    t0 = time.perf_counter()
+    sim.run(steps, check_every=max(1, steps // sim.block // 10))
+    wp.synchronize_device(sim.device)
+    wall = time.perf_counter() - t0
+    n_flow = sc.n
+    return {
+        "engine": "warpgran",
+        "scene": name,
+        "device": str(sim.device) + (f" ({sim.device.name})" if sim.device.is_cuda else f" ({platform.processor() or platform.machine()})"),
+        "precision": precision,
+        "integrator": integrator,
+        "n_flowing": int(n_flow),
+        "n_replicas": int(sc.n_replicas),
+        "steps": int(steps),
+        "wall_s": wall,
+        "steps_per_s": steps / wall,
+        "particle_steps_per_s": steps * n_flow / wall,
+        "setup_s": setup_s,
+        "warmup_s": warm_s,
+        "rebuilds_per_1000_steps": 1000.0 * (sim.n_builds - builds0) / steps,
+        "mean_energy": float(np.mean(sim.mean_energy())),
+        "peak_mem_mb": peak_memory_mb(sim.device),
+    }
+
+
+def run_lammps_scene(name, steps, warmup, nprocs, seed=0) -> dict:
+    from . import lammps_ref
+    from .material import TABLE_6_1 as m
+
+    sc = build_scene(name, seed=seed)
+    fl = sc.floor.disk_positions()
+    x = np.concatenate([sc.x[:, 0], fl[:, 0]])
+    y = np.concatenate([sc.x[:, 1], fl[:, 1]])
+    d = np.concatenate([sc.diameter, np.full(len(fl), sc.floor.diameter)])
+    is_floor = np.concatenate([np.zeros(sc.n, bool), np.ones(len(fl), bool)])
+    res = lammps_ref.run_lammps(
+        x, y, d, is_floor, sc.L, sin_theta=float(sc.gravity[0, 0]), k_n=m.k_n, eta_n=m.eta_n, k_t=m.k_t,
+        eta_t=m.eta_t, mu=m.mu, dt=1e-4, steps=steps, nprocs=nprocs, warmup_steps=warmup,
+    )
+    return {
+        "engine": f"lammps ({nprocs} rank{'s' if nprocs > 1 else ''})",
+        "scene": name,
+        "device": f"cpu ({platform.processor() or platform.machine()})",
+        "precision": "float64",
+        "integrator": "velocity verlet (nve/sphere)",
+        "n_flowing": int(sc.n),
+        "steps": int(steps),
+        "wall_s": res["wall_s"],
+        "steps_per_s": res["steps_per_s"],
+        "particle_steps_per_s": res["flowing_disk_steps_per_s"],
+        "peak_mem_mb": float("nan"),
+    }
+
+
+def cold_compile_seconds(device: str, precision: str, integrator: str) -> float:
+    """Seconds to build the long-slope kernels from an empty kernel cache, in a fresh process."""
+    import subprocess
+
+    with tempfile.TemporaryDirectory() as cache:
+        code = (
+            "import time, warp as wp; wp.config.kernel_cache_dir = %r; wp.config.quiet = True; "
+            "from warpgran.bench import build_scene; from warpgran.engine import Simulation; "
+            "from warpgran.material import TABLE_6_1; sc = build_scene('long_slope'); t = time.perf_counter(); "
+            "Simulation(sc, TABLE_6_1, integrator=%r, device=%r, precision=%r).run(200); "
+            "print(time.perf_counter() - t)" % (cache, integrator, device, precision)
+        )
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+        return float(out.stdout.strip().splitlines()[-1])
+
+
+def print_table(rows: list[dict]) -> None:
+    cols = [("engine", 18), ("scene", 12), ("device", 26), ("precision", 9), ("n_flowing", 9),
+            ("steps_per_s", 12), ("particle_steps_per_s", 20), ("peak_mem_mb", 11)]
+    print("  ".join(f"{c:>{w}}" for c, w in cols))
+    for r in rows:
+        cells = []
+        for c, w in cols:
+            v = r.get(c, "")
+            if isinstance(v, float):
+                v = f"{v:.4g}"
+            cells.append(f"{str(v)[:w]:>{w}}")
+        print("  ".join(cells))
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="python -m warpgran.bench", description=__doc__.split("\n")[0])
+    p.add_argument("--scene", nargs="+", default=["long_slope", "collisional"], choices=SCENES)
+    p.add_argument("--device", default="cpu")
+    p.add_argument("--steps", type=int, default=20000)
+    p.add_argument("--warmup", type=int, default=2000)
+    p.add_argument("--precision", default="float64", choices=("float64", "float32"))
+    p.add_argument("--integrator", default="gear3", choices=("ab2", "gear3", "verlet"))
+    p.add_argument("--n", type=int, default=None, help="disks (dense_pack) or replicas (phase_batch)")
+    p.add_argument("--json", default=None, help="write the records to this file")
+    p.add_argument("--lammps", action="store_true", help="also run long_slope/collisional in LAMMPS")
+    p.add_argument("--lammps-np", type=int, nargs="+", default=[1, 2])
+    p.add_argument("--cold", action="store_true", help="also time a cold kernel compile (fresh cache)")
+    a = p.parse_args(argv)
+
+    rows = []
+    for name in a.scene:
+        r = run_warpgran(name, a.device, a.precision, a.integrator, a.steps, a.warmup, n=a.n)
+        rows.append(r)
+        print(f"# {name}: {r['particle_steps_per_s']:.3g} particle-steps/s on {r['device']}", flush=True)
+        if a.lammps and name in ("long_slope", "collisional"):
+            for nproc in a.lammps_np:
+                lr = run_lammps_scene(name, a.steps, a.warmup, nproc)
+                lr["ratio_warpgran_over_this"] = r["particle_steps_per_s"] / lr["particle_steps_per_s"]
+                rows.append(lr)
+                print(f"# {name}: LAMMPS {nproc} rank(s) {lr['particle_steps_per_s']:.3g}; "
+                      f"warpgran / LAMMPS = {lr['ratio_warpgran_over_this']:.2f}", flush=True)
+    if a.cold:
+        c = cold_compile_seconds(a.device, a.precision, a.integrator)
+        print(f"# cold kernel compile + first 200 steps (long_slope, {a.device}, {a.precision}): {c:.1f} s")
+        for r in rows:
+            r["cold_compile_s"] = c
+    print_table(rows)
+    if a.json:
+        os.makedirs(os.path.dirname(os.path.abspath(a.json)), exist_ok=True)
+        with open(a.json, "w") as fh:
+            json.dump(rows, fh, indent=1)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
