@@ -1,0 +1,195 @@
+"""The run store: one Zarr (v3) group ``run.zarr`` per run, written as the run goes.
+
+Layout (dimension names are stored, so ``xarray.open_zarr(path, consolidated=False)`` gives
+labelled arrays; see docs/store.md for the full description):
+
+time series, dims (time[, replica[, xbin]]), one row per output interval:
+    time, step                       simulated time (= step x dt) and step number
+    energy (time, replica)           E-bar(t), eq. 6.3: mean kinetic energy per disk, eq. 6.4
+    energy_tagged (time)             E_1(t): the kinetic energy of the tagged disk (disk 0)
+    collisions_pp, collisions_floor  cumulative number of contacts begun, summed over the
+                                     replica's disks (a disk-disk collision counts once per disk)
+    contact_steps_pp, contact_steps_floor, contact_steps_multi
+                                     cumulative disk-steps touching >= 1 disk / the floor /
+                                     >= 2 bodies, summed over the replica's disks
+    energy_steps (time, replica)     cumulative sum over steps and disks of E_i (time averages)
+    density (time, replica, xbin)    disks per unit length along the slope, in bins of x
+snapshots, dims (snap, disk):
+    snap_time, x, y, vx, vy, omega
+static:
+    diameter (disk), replica_of (disk), xbin (xbin, bin centres), floor_x (floor_disk)
+
+Root attributes: ``status`` ("running", "complete", "failed", "interrupted"), ``message``,
+``store_version``, ``experiment``, ``config`` (resolved), ``versions``, ``git_commit``,
+``device``, ``precision``, ``physics``, ``seed``, ``dt``, ``L``, ``n_replicas``, ``n_disks``,
+``steps_done``, ``metrics`` (when complete).
+
+Rows are buffered and flushed in blocks (``flush``): a run killed between flushes keeps
+everything up to the last flush, and its status stays "running" (read it as incomplete).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+
+import numpy as np
+import zarr
+
+STORE_VERSION = 1
+
+SERIES = {
+    # name: (dims after time, dtype)
+    "step": ((), "i8"),
+    "energy": (("replica",), "f8"),
+    "energy_tagged": ((), "f8"),
+    "collisions_pp": (("replica",), "i8"),
+    "collisions_floor": (("replica",), "i8"),
+    "contact_steps_pp": (("replica",), "i8"),
+    "contact_steps_floor": (("replica",), "i8"),
+    "contact_steps_multi": (("replica",), "i8"),
+    "energy_steps": (("replica",), "f8"),
+    "density": (("replica", "xbin"), "f4"),
+}
+SNAPSHOT_FIELDS = ("x", "y", "vx", "vy", "omega")
+
+
+class StoreError(RuntimeError):
+    """A path that is not a warpgran run store, or one this version cannot read."""
+
+
+def _jsonable(obj):
+    """Round-trip through JSON so that attributes hold plain types."""
+    return json.loads(json.dumps(obj, default=lambda o: o.item() if hasattr(o, "item") else str(o)))
+
+
+class RunStore:
+    """Writer (and light reader) of one run's store. Create with :meth:`create`, reopen with
+    :meth:`open`."""
+
+    def __init__(self, group: zarr.Group, path: str):
+        self.group = group
+        self.path = path
+        self._rows: list[dict] = []
+        self._snaps: list[dict] = []
+
+    # ------------------------------------------------------------------ creation
+    @classmethod
+    def create(
+        cls,
+        path: str,
+        *,
+        n_replicas: int,
+        diameter: np.ndarray,
+        replica: np.ndarray,
+        L: float,
+        bin_width: float,
+        floor_x: np.ndarray | None,
+        attrs: dict,
+        time_chunk: int = 1024,
+    ) -> "RunStore":
+        g = zarr.open_group(path, mode="w-", zarr_format=3)
+        n_disks = int(diameter.shape[0])
+        n_bins = max(1, int(math.floor(L / bin_width)))
+        bw = L / n_bins
+        sizes = {"replica": n_replicas, "xbin": n_bins}
+        g.create_array("time", shape=(0,), chunks=(time_chunk,), dtype="f8", dimension_names=["time"],
+                       fill_value=np.nan)
+        for name, (dims, dtype) in SERIES.items():
+            shape = (0, *(sizes[d] for d in dims))
+            chunks = (time_chunk if not dims else max(1, min(time_chunk, 2**20 // max(1, int(np.prod(shape[1:]))))),
+                      *shape[1:])
+            g.create_array(name, shape=shape, chunks=chunks, dtype=dtype, dimension_names=["time", *dims],
+                           fill_value=0)
+        g.create_array("snap_time", shape=(0,), chunks=(64,), dtype="f8", dimension_names=["snap"],
+                       fill_value=np.nan)
+        snap_chunk = max(1, min(64, 2**22 // max(1, n_disks * 8)))
+        for name in SNAPSHOT_FIELDS:
+            g.create_array(name, shape=(0, n_disks), chunks=(snap_chunk, n_disks), dtype="f8",
+                           dimension_names=["snap", "disk"], fill_value=np.nan)
+        g.create_array("diameter", data=np.asarray(diameter, "f8"), dimension_names=["disk"])
+        g.create_array("replica_of", data=np.asarray(replica, "i4"), dimension_names=["disk"])
+        g.create_array("xbin", data=(np.arange(n_bins) + 0.5) * bw, dimension_names=["xbin"])
+        if floor_x is not None:
+            g.create_array("floor_x", data=np.asarray(floor_x, "f8"), dimension_names=["floor_disk"])
+        base = {"store_version": STORE_VERSION, "status": "running", "message": "", "steps_done": 0,
+                "n_disks": n_disks, "n_replicas": n_replicas, "L": L, "bin_width": bw}
+        g.attrs.update(_jsonable({**base, **attrs}))
+        return cls(g, path)
+
+    @classmethod
+    def open(cls, path: str, mode: str = "r+") -> "RunStore":
+        if not os.path.isdir(path) or not os.path.exists(os.path.join(path, "zarr.json")):
+            raise StoreError(f"{path!r} is not a run store (no zarr.json); expected RUN_DIR/run.zarr")
+        g = zarr.open_group(path, mode=mode, zarr_format=3)
+        ver = g.attrs.get("store_version")
+        if ver != STORE_VERSION:
+            raise StoreError(
+                f"{path!r} has store_version {ver!r}; this warpgran reads store_version {STORE_VERSION}"
+            )
+        return cls(g, path)
+
+    # ------------------------------------------------------------------- writing
+    @property
+    def n_time(self) -> int:
+        return int(self.group["time"].shape[0]) + len(self._rows)
+
+    @property
+    def n_snap(self) -> int:
+        return int(self.group["snap_time"].shape[0]) + len(self._snaps)
+
+    def append_row(self, row: dict) -> None:
+        """Buffer one time-series row (keys: "time" and every name in SERIES)."""
+        self._rows.append(row)
+
+    def append_snapshot(self, t: float, fields: dict) -> None:
+        self._snaps.append({"snap_time": t, **fields})
+
+    def flush(self, steps_done: int | None = None) -> None:
+        """Write buffered rows and snapshots, then the step count (data first, counts last)."""
+        if self._rows:
+            k = len(self._rows)
+            for name in ("time", *SERIES):
+                arr = self.group[name]
+                n = arr.shape[0]
+                block = np.stack([np.asarray(r[name]) for r in self._rows]).astype(arr.dtype)
+                arr.resize((n + k, *arr.shape[1:]))
+                arr[n:n + k] = block
+            self._rows = []
+        if self._snaps:
+            k = len(self._snaps)
+            for name in ("snap_time", *SNAPSHOT_FIELDS):
+                arr = self.group[name]
+                n = arr.shape[0]
+                block = np.stack([np.asarray(s[name]) for s in self._snaps]).astype(arr.dtype)
+                arr.resize((n + k, *arr.shape[1:]))
+                arr[n:n + k] = block
+            self._snaps = []
+        if steps_done is not None:
+            self.group.attrs["steps_done"] = int(steps_done)
+
+    def truncate(self, n_time: int, n_snap: int) -> None:
+        """Drop rows written after a checkpoint (resume recomputes them identically)."""
+        self._rows, self._snaps = [], []
+        for name in ("time", *SERIES):
+            arr = self.group[name]
+            if arr.shape[0] > n_time:
+                arr.resize((n_time, *arr.shape[1:]))
+        for name in ("snap_time", *SNAPSHOT_FIELDS):
+            arr = self.group[name]
+            if arr.shape[0] > n_snap:
+                arr.resize((n_snap, *arr.shape[1:]))
+
+    def set_attrs(self, **kw) -> None:
+        self.group.attrs.update(_jsonable(kw))
+
+    def set_status(self, status: str, message: str = "") -> None:
+        self.group.attrs.update({"status": status, "message": message})
+
+    @property
+    def attrs(self) -> dict:
+        return dict(self.group.attrs)
+
+    def read(self, name: str) -> np.ndarray:
+        return self.group[name][...]
