@@ -15,6 +15,7 @@ replayed, and the host reads the device only between blocks (error flags) and wh
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import time
 import warnings
@@ -500,6 +501,50 @@ class Simulation:
         count = self.c_count.numpy().reshape(2, n)[par]
         ut = self.c_ut.numpy().reshape(2, n, k)[par] if self.tangential else np.zeros((n, k))
         return [(i, int(partner[i, s]), float(ut[i, s])) for i in range(n) for s in range(count[i])]
+
+    # --------------------------------------------------------------- checkpoints
+    _CHECKPOINT_ARRAYS = (
+        "x", "v", "w", "f", "tau", "a", "alpha", "b", "beta3", "step_counter",
+        "c_partner", "c_ut", "c_count", "nbr", "nbr_count", "x_ref", "rebuild_flag", "_n_builds",
+        "cell_count", "cell_items", "errors",
+        "obs_pp_steps", "obs_fl_steps", "obs_multi_steps", "obs_pp_begun", "obs_fl_begun", "obs_energy",
+    )
+
+    def checkpoint(self) -> dict[str, np.ndarray]:
+        """Every device array the next step depends on, as NumPy arrays (host sync).
+
+        Restoring them with :meth:`restore` continues the run bit for bit (same device, same
+        precision): contact history, Verlet list and its reference positions included, so the
+        force summation order is unchanged.
+        """
+        out = {name: getattr(self, name).numpy().copy() for name in self._CHECKPOINT_ARRAYS if hasattr(self, name)}
+        out["_obs_start"] = np.array(self._obs_start, dtype=np.int64)
+        out["_signature"] = np.array(self._signature())
+        return out
+
+    def _signature(self) -> str:
+        return json.dumps(
+            {"n": self.n, "K": self.K, "max_nbr": self.max_nbr, "cells": int(self.cell_count.shape[0]),
+             "cell_cap": self.cell_cap, "physics": self.physics, "dt": self.dt}, sort_keys=True
+        )
+
+    def restore(self, data: dict[str, np.ndarray]) -> None:
+        """Load arrays written by :meth:`checkpoint` into this simulation (same scene set-up)."""
+        sig = str(data["_signature"])
+        if sig != self._signature():
+            raise ParameterError(
+                "checkpoint does not match this simulation (different scene, capacities, physics or dt): "
+                f"checkpoint {sig} vs now {self._signature()}"
+            )
+        for name in self._CHECKPOINT_ARRAYS:
+            if hasattr(self, name) and name in data:
+                arr = getattr(self, name)
+                src = np.ascontiguousarray(data[name])
+                if src.shape[0] != arr.shape[0]:
+                    raise ParameterError(f"checkpoint array {name} has {src.shape[0]} entries, expected {arr.shape[0]}")
+                arr.assign(wp.array(src, dtype=arr.dtype, device="cpu"))
+        self._obs_start = int(data["_obs_start"])
+        self._graph = None
 
     def elastic_energy(self) -> float:
         """Energy stored in the normal springs now (host-side, from the contact table).

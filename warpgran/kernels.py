@@ -30,6 +30,7 @@ import functools
 import warp as wp
 
 wp.config.quiet = True
+wp.config.log_level = wp.LOG_WARNING  # no per-module load lines; warnings and errors still show
 
 # error flag slots (``errors`` array, int32[2 * N_ERRORS]: counts, then one offending disk id each)
 ERR_CONTACT_OVERFLOW = 0

@@ -14,14 +14,15 @@ time series, dims (time[, replica[, xbin]]), one row per output interval:
                                      >= 2 bodies, summed over the replica's disks
     energy_steps (time, replica)     cumulative sum over steps and disks of E_i (time averages)
     density (time, replica, xbin)    disks per unit length along the slope, in bins of x
-snapshots, dims (snap, disk):
-    snap_time, x, y, vx, vy, omega
+snapshots, dims (snap[, disk]):
+    snap_time, snap_step, x, y, vx, vy, omega
 static:
     diameter (disk), replica_of (disk), xbin (xbin, bin centres), floor_x (floor_disk)
 
 Root attributes: ``status`` ("running", "complete", "failed", "interrupted"), ``message``,
 ``store_version``, ``experiment``, ``config`` (resolved), ``versions``, ``git_commit``,
-``device``, ``precision``, ``physics``, ``seed``, ``dt``, ``L``, ``n_replicas``, ``n_disks``,
+``device``, ``precision``, ``physics``, ``seed``, ``dt``, ``L``, ``Ly``, ``n_replicas``, ``n_disks``,
+``bin_width`` (L / number of bins), ``floor`` ({kind, diameter, n_s}), ``material``,
 ``steps_done``, ``metrics`` (when complete).
 
 Rows are buffered and flushed in blocks (``flush``): a run killed between flushes keeps
@@ -104,6 +105,7 @@ class RunStore:
                            fill_value=0)
         g.create_array("snap_time", shape=(0,), chunks=(64,), dtype="f8", dimension_names=["snap"],
                        fill_value=np.nan)
+        g.create_array("snap_step", shape=(0,), chunks=(64,), dtype="i8", dimension_names=["snap"], fill_value=-1)
         snap_chunk = max(1, min(64, 2**22 // max(1, n_disks * 8)))
         for name in SNAPSHOT_FIELDS:
             g.create_array(name, shape=(0, n_disks), chunks=(snap_chunk, n_disks), dtype="f8",
@@ -143,8 +145,8 @@ class RunStore:
         """Buffer one time-series row (keys: "time" and every name in SERIES)."""
         self._rows.append(row)
 
-    def append_snapshot(self, t: float, fields: dict) -> None:
-        self._snaps.append({"snap_time": t, **fields})
+    def append_snapshot(self, t: float, step: int, fields: dict) -> None:
+        self._snaps.append({"snap_time": t, "snap_step": step, **fields})
 
     def flush(self, steps_done: int | None = None) -> None:
         """Write buffered rows and snapshots, then the step count (data first, counts last)."""
@@ -159,7 +161,7 @@ class RunStore:
             self._rows = []
         if self._snaps:
             k = len(self._snaps)
-            for name in ("snap_time", *SNAPSHOT_FIELDS):
+            for name in ("snap_time", "snap_step", *SNAPSHOT_FIELDS):
                 arr = self.group[name]
                 n = arr.shape[0]
                 block = np.stack([np.asarray(s[name]) for s in self._snaps]).astype(arr.dtype)
@@ -176,7 +178,7 @@ class RunStore:
             arr = self.group[name]
             if arr.shape[0] > n_time:
                 arr.resize((n_time, *arr.shape[1:]))
-        for name in ("snap_time", *SNAPSHOT_FIELDS):
+        for name in ("snap_time", "snap_step", *SNAPSHOT_FIELDS):
             arr = self.group[name]
             if arr.shape[0] > n_snap:
                 arr.resize((n_snap, *arr.shape[1:]))

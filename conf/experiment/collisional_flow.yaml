@@ -1,0 +1,26 @@
+# @package _global_
+# Section 4.3.2, figures 4.4-4.6: dilute collisional flow on a bumpy slope (AB2, chapter 4).
+defaults:
+  - override /scenario: collisional_flow
+  - override /material: table_6_1
+  - override /integrator: ab2
+
+experiment:
+  name: collisional_flow
+  description: 50 disks on a bumpy slope of length 50.1 at sin theta = 0.45; E, N_c, N_w, t_c, t_w
+  thesis: section 4.3.2, figures 4.4-4.6
+  analysis: stiffness_metrics
+
+output:
+  every: 1.0
+  snapshot_every: 50.0
+  bin_width: 5.01
+
+scales:
+  ci:
+    run: {t_end: 30.0, t_avg_start: 15.0}
+    output: {every: 0.5, snapshot_every: 10.0}
+  quick:
+    run: {t_end: 600.0, t_avg_start: 100.0}
+  thesis:
+    run: {t_end: 1700.0, t_avg_start: 200.0}

@@ -1,0 +1,2 @@
+name: none
+description: no sweep

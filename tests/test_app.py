@@ -1,0 +1,163 @@
+"""The experiment app: composition, validation, the store, resume, sweeps (issue 3)."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from warpgran import registry
+from warpgran.config import apply_scale, build
+from warpgran.run import simulate
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def cli(*args, timeout=300):
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    return subprocess.run([sys.executable, "-m", "warpgran", *args], cwd=ROOT, capture_output=True, text=True,
+                          timeout=timeout, env=env)
+
+
+@pytest.mark.parametrize("name", registry.names())
+@pytest.mark.parametrize("scale", registry.SCALES)
+def test_every_experiment_composes(name, scale):
+    cfg = apply_scale(registry.compose(name, [f"scale={scale}"]))
+    assert cfg.experiment.name == name
+    assert cfg.experiment.description and cfg.experiment.thesis
+    scene, mat, kw = build(cfg)
+    assert scene.n >= 1 and mat.k_n > 0
+
+
+def test_registry_lists_costs():
+    out = subprocess.run([sys.executable, "-m", "warpgran.registry"], cwd=ROOT, capture_output=True, text=True)
+    assert out.returncode == 0
+    for name in registry.names():
+        assert f"{name}:" in out.stdout
+    assert out.stdout.count("scale=thesis") == len(registry.names())
+
+
+@pytest.mark.parametrize(
+    "override,match",
+    [
+        ("material.k_nn=5", "Could not override 'material.k_nn'"),  # misspelt key: Hydra's message
+        ("run.t_end=soon", "t_end"),  # wrong type: Hydra's message
+        ("material.k_n=-5", "material.k_n = -5.0 is invalid: allowed range is k_n > 0"),
+        ("material.e_n=1.5", "material.e_n = 1.5 is invalid: allowed range is 0 < e_n <= 1"),
+        ("run.dt=0.005", "dt = 0.005 is invalid: allowed range is dt <= 0.1"),
+        ("scenario.kind=tornado", "scenario.kind = 'tornado' is invalid"),
+        ("integrator.name=rk4", "integrator = 'rk4' is invalid"),
+        ("resume=/nonexistent/run", "resume = '/nonexistent/run' is invalid"),
+    ],
+)
+def test_bad_overrides_fail_clearly_and_write_nothing(tmp_path, override, match):
+    run_dir = tmp_path / "runs" / "x"
+    r = cli("+experiment=collisional_flow", "scale=ci", override, f"hydra.run.dir={run_dir}")
+    assert r.returncode != 0
+    assert match in r.stderr + r.stdout, r.stderr[-2000:]
+    assert not run_dir.exists(), os.listdir(run_dir)
+
+
+def test_dt_above_the_bound_runs_when_forced(tmp_path):
+    cfg = registry.compose("binary_collision", ["run.dt=0.0015", "run.force_dt=true", "output.progress=none"])
+    m = simulate(cfg, str(tmp_path / "forced"))
+    assert m["dt"] == 0.0015 and m["status"] == "complete"
+
+
+@pytest.fixture(scope="module")
+def ci_run(tmp_path_factory):
+    d = tmp_path_factory.mktemp("ci") / "collisional"
+    cfg = registry.compose("collisional_flow", ["scale=ci", "output.progress=none"])
+    metrics = simulate(cfg, str(d))
+    return d, metrics
+
+
+def test_ci_run_writes_a_labelled_store(ci_run):
+    d, metrics = ci_run
+    ds = xr.open_zarr(d / "run.zarr", consolidated=False)
+    assert ds.attrs["status"] == "complete"
+    for v, dims in {"energy": ("time", "replica"), "energy_tagged": ("time",), "collisions_pp": ("time", "replica"),
+                    "contact_steps_floor": ("time", "replica"), "density": ("time", "replica", "xbin"),
+                    "x": ("snap", "disk"), "omega": ("snap", "disk"), "diameter": ("disk",)}.items():
+        assert ds[v].dims == dims
+    assert ds.sizes["disk"] == 50 and ds.sizes["time"] == 61 and ds.sizes["snap"] == 4
+    np.testing.assert_allclose(ds["time"].values[-1], 30.0, atol=1e-3)
+    # density integrates to N along the slope
+    np.testing.assert_allclose((ds["density"].isel(time=-1).sum("xbin") * ds.attrs["bin_width"]).values, 50)
+    for key in ("config", "versions", "git_commit", "device", "precision", "physics", "seed"):
+        assert key in ds.attrs
+    assert ds.attrs["physics"]["floor"] == "bumpy" and ds.attrs["precision"] == "float64"
+    on_disk = json.load(open(d / "metrics.json"))
+    for k in ("E", "N_c", "N_w", "t_c", "t_w", "multi_c", "multi_w"):
+        assert np.isfinite(on_disk[k]) and np.isfinite(on_disk[k + "_err"])
+    assert on_disk["N_c"] > 0.3 and 0 < on_disk["t_c"] < 0.1
+    for fig in ("energy.png", "spacetime.png", "snapshot.png"):
+        assert (d / fig).stat().st_size > 1000
+
+
+def test_interrupted_run_resumes_bit_for_bit(tmp_path):
+    over = ["scale=ci", "output.progress=none", "run.t_end=8", "run.t_avg_start=0"]
+    ref = tmp_path / "ref"
+    simulate(registry.compose("collisional_flow", over), str(ref))
+    cut = tmp_path / "cut"
+    with pytest.raises(KeyboardInterrupt):
+        simulate(registry.compose("collisional_flow", over), str(cut), stop_after_rows=7)
+    assert xr.open_zarr(cut / "run.zarr", consolidated=False).attrs["status"] == "interrupted"
+    simulate(registry.compose(None, [f"resume={cut}"]), "unused")
+    a = xr.open_zarr(ref / "run.zarr", consolidated=False)
+    b = xr.open_zarr(cut / "run.zarr", consolidated=False)
+    assert b.attrs["status"] == "complete"
+    for v in ("time", "energy", "energy_tagged", "collisions_pp", "contact_steps_multi", "energy_steps", "x", "vx",
+              "omega"):
+        assert np.array_equal(a[v].values, b[v].values), v
+
+
+def test_sigkill_then_resume_equals_uninterrupted(tmp_path):
+    """A real kill: SIGKILL the process after its second checkpoint, resume from the CLI."""
+    over = ["+experiment=collisional_flow", "scale=ci", "run.t_end=120", "output.every=1",
+            "output.checkpoint_every_s=0.3", "output.flush_every_s=0.3", "output.progress=none"]
+    cut = tmp_path / "cut"
+    p = subprocess.Popen([sys.executable, "-m", "warpgran", *over, f"hydra.run.dir={cut}"], cwd=ROOT,
+                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    ck = cut / "checkpoint.npz"
+    t0 = time.time()
+    seen = set()
+    while time.time() - t0 < 120 and len(seen) < 3 and p.poll() is None:
+        if ck.exists():
+            seen.add(ck.stat().st_mtime_ns)
+        time.sleep(0.05)
+    p.send_signal(signal.SIGKILL)
+    p.wait()
+    assert len(seen) >= 3, "the run finished before it could be killed"
+    ds = xr.open_zarr(cut / "run.zarr", consolidated=False)  # readable after the kill
+    assert ds.attrs["status"] == "running" and 0 < ds.sizes["time"] < 121
+    r = cli(f"resume={cut}", f"hydra.run.dir={tmp_path / 'resume_log'}")
+    assert r.returncode == 0, r.stderr[-3000:]
+    ref = tmp_path / "ref"
+    r = cli(*over, f"hydra.run.dir={ref}")
+    assert r.returncode == 0, r.stderr[-3000:]
+    a = xr.open_zarr(ref / "run.zarr", consolidated=False)
+    b = xr.open_zarr(cut / "run.zarr", consolidated=False)
+    assert b.attrs["status"] == "complete"
+    for v in ("time", "energy", "collisions_floor", "contact_steps_pp", "density", "x", "y", "vy"):
+        assert np.array_equal(a[v].values, b[v].values), v
+
+
+def test_multirun_with_a_failing_job(tmp_path):
+    sweep = tmp_path / "sweep"
+    r = cli("--multirun", "+experiment=collisional_flow", "scale=ci", "run.t_end=6", "run.t_avg_start=2",
+            "output.progress=none", "material.e_n=0.7,1.5", f"hydra.sweep.dir={sweep}")
+    assert r.returncode == 0, r.stderr[-3000:]
+    ok = xr.open_zarr(sweep / "0" / "run.zarr", consolidated=False)
+    assert ok.attrs["status"] == "complete" and ok.sizes["time"] == 13
+    summary = json.load(open(sweep / "summary.json"))
+    assert [f["job"] for f in summary["failed"]] == [1]
+    assert "material.e_n = 1.5 is invalid" in summary["failed"][0]["message"]
+    csv = (sweep / "summary.csv").read_text()
+    assert "material.e_n" in csv.splitlines()[0] and "failed" in csv and "complete" in csv
+    assert "1 failed" in r.stdout

@@ -1,0 +1,94 @@
+"""``python -m warpgran +experiment=NAME [overrides]``: compose conf/ with Hydra and run.
+
+Exit status: 0 done, 1 the run failed (SimulationError; the store says why and keeps what was
+written), 2 bad input (nothing is left in outputs/), 130 interrupted (checkpointed; resume with
+``resume=RUN_DIR``). In a multirun a failing job records its failure in ``status.json`` and
+the store, and the other jobs go on; the summary names it.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import shutil
+import sys
+import traceback
+
+import hydra
+from omegaconf import DictConfig
+
+from .config import register_configs
+from .material import ParameterError
+from .store import StoreError
+
+register_configs()
+log = logging.getLogger("warpgran")
+
+
+def _remove_empty_run_dir(run_dir: str) -> None:
+    """Bad input: leave no half-made run directory (only Hydra's own files are in it)."""
+    ours = {"run.zarr", "checkpoint.npz", "metrics.json"}
+    if not os.path.isdir(run_dir) or ours & set(os.listdir(run_dir)):
+        return
+    shutil.rmtree(run_dir, ignore_errors=True)
+    parent = os.path.dirname(run_dir)
+    for _ in range(2):  # outputs/runs/NAME and outputs/runs, if now empty
+        try:
+            os.rmdir(parent)
+        except OSError:
+            break
+        parent = os.path.dirname(parent)
+
+
+def _write_status(run_dir: str, status: str, message: str) -> None:
+    with open(os.path.join(run_dir, "status.json"), "w") as fh:
+        json.dump({"status": status, "message": message}, fh, indent=1)
+
+
+@hydra.main(version_base="1.3", config_path="../conf", config_name="config")
+def main(cfg: DictConfig) -> float | None:
+    from hydra.core.hydra_config import HydraConfig
+    from hydra.types import RunMode
+
+    from .engine import SimulationError
+    from .run import simulate
+
+    hc = HydraConfig.get()
+    run_dir = hc.runtime.output_dir
+    multirun = hc.mode == RunMode.MULTIRUN
+    cfg.overrides = [o for o in hc.overrides.task if not o.startswith("hydra")]
+    try:
+        if cfg.get("fail"):
+            raise RuntimeError("this job fails on purpose (fail=true)")
+        metrics = simulate(cfg, run_dir)
+        _write_status(run_dir, "complete", "")
+        log.info("done: %s", json.dumps({k: v for k, v in metrics.items() if not isinstance(v, (list, dict))}))
+        return float(metrics.get("E", metrics.get("E_final", float("nan"))))
+    except (ParameterError, StoreError) as exc:
+        msg = str(exc)
+        log.error("bad input: %s", msg)
+        if multirun:
+            _write_status(run_dir, "failed", f"bad input: {msg}")
+            return None
+        _remove_empty_run_dir(run_dir)
+        print(f"warpgran: bad input: {msg}", file=sys.stderr)
+        sys.exit(2)
+    except KeyboardInterrupt:
+        log.warning("interrupted; the run is checkpointed: resume with resume=%s", run_dir)
+        if multirun:
+            _write_status(run_dir, "interrupted", "interrupted")
+            raise
+        sys.exit(130)
+    except (SimulationError, Exception) as exc:  # noqa: BLE001 - a sweep must survive any job's failure
+        msg = f"{type(exc).__name__}: {exc}"
+        log.error("run failed: %s\n%s", msg, traceback.format_exc())
+        _write_status(run_dir, "failed", msg)
+        if multirun:
+            return None
+        print(f"warpgran: run failed: {msg} (see {run_dir})", file=sys.stderr)
+        sys.exit(1)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,249 @@
+"""Typed configuration: the schema Hydra composes ``conf/`` into, and its translation into a
+Scene, Materials and Simulation arguments (validated before any kernel runs).
+
+Groups (``conf/<group>/*.yaml``): scenario, material, integrator, run, output, sweep; experiments
+(``conf/experiment/*.yaml``) are ``# @package _global_`` overlays that select and override them.
+A misspelt key or a wrong type fails at composition with Hydra's message, because every group
+is typed by a dataclass below (registered in Hydra's ConfigStore as ``base_config``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import Any, Optional
+
+import numpy as np
+
+from . import material as M
+from . import scene as S
+from .material import ParameterError
+
+SCENARIO_KINDS = ("slope", "binary_collision", "ball_on_floor", "gas")
+
+
+@dataclass
+class ScenarioConf:
+    """What is simulated. ``kind`` picks the builder in :mod:`warpgran.scene`."""
+
+    kind: str = "slope"
+    name: str = "collisional_flow"
+    # slope
+    n_flowing: Optional[int] = 50
+    rho: Optional[float] = None  # N = round(rho L) when set (section 6.2)
+    floor: str = "bumpy"
+    n_s: Optional[int] = 50
+    L: Optional[float] = None
+    sin_theta: float = 0.45
+    diameters: list = field(default_factory=lambda: [1.0, 1.0])
+    init: str = "random_heights"
+    alpha: float = 3.5
+    rows: int = 10
+    row_spacing: float = 1.1
+    # binary_collision
+    v_rel: float = 1.0
+    impact_parameter: float = 0.0
+    spin: list = field(default_factory=lambda: [0.0, 0.0])
+    # ball_on_floor
+    v0: float = 1.0
+    height: Optional[float] = None
+    g: float = 1.0
+    # gas
+    Ly: Optional[float] = None
+    speed: float = 1.0
+
+
+@dataclass
+class MaterialConf:
+    """Either ``spec: restitution`` (e_n, beta, k_n, mu; eqs. 4.1, 3.22, 3.23) or
+    ``spec: springs`` (k_n, eta_n, k_t, eta_t, mu)."""
+
+    name: str = "table_6_1"
+    spec: str = "restitution"
+    k_n: float = 5e4
+    e_n: Optional[float] = 0.7
+    beta: Optional[float] = 0.7
+    mu: float = 0.5
+    eta_n: Optional[float] = None
+    k_t: Optional[float] = None
+    eta_t: Optional[float] = None
+
+
+@dataclass
+class IntegratorConf:
+    name: str = "gear3"
+    sliding: str = "literal"
+    skin: float = 0.3
+
+
+@dataclass
+class RunConf:
+    t_end: float = 100.0
+    dt: Optional[float] = None  # None: the thesis rule min(tau_c/100, 1e-4)
+    force_dt: bool = False  # allow dt > tau_c/10
+    t_avg_start: float = 0.0  # start of the averaging window of the metrics
+    seed: int = 0
+    device: str = "cpu"
+    precision: str = "float64"
+    replicas: int = 1  # independent copies with seeds seed, seed+1, ... in one batch
+    block: int = 100
+
+
+@dataclass
+class OutputConf:
+    every: float = 1.0  # time between time-series rows
+    snapshot_every: float = 50.0  # time between snapshots (0: first and last only)
+    bin_width: float = 5.01  # density bins along x
+    flush_every_s: float = 10.0  # wall-clock seconds between store flushes
+    checkpoint_every_s: float = 60.0  # wall-clock seconds between checkpoints
+    progress: str = "auto"  # auto | bar | log | none
+    log_every_s: float = 30.0
+
+
+@dataclass
+class SweepConf:
+    name: str = "none"
+    description: str = ""
+
+
+@dataclass
+class ExperimentConf:
+    name: str = "adhoc"
+    description: str = "a run composed from the groups, without an experiment file"
+    thesis: str = ""
+    analysis: str = "generic"
+
+
+@dataclass
+class Config:
+    scenario: ScenarioConf = field(default_factory=ScenarioConf)
+    material: MaterialConf = field(default_factory=MaterialConf)
+    integrator: IntegratorConf = field(default_factory=IntegratorConf)
+    run: RunConf = field(default_factory=RunConf)
+    output: OutputConf = field(default_factory=OutputConf)
+    sweep: SweepConf = field(default_factory=SweepConf)
+    experiment: ExperimentConf = field(default_factory=ExperimentConf)
+    scale: str = "ci"
+    scales: dict = field(default_factory=dict)  # scale name -> overrides, merged by apply_scale
+    resume: Optional[str] = None
+    overrides: list = field(default_factory=list)  # the command line's overrides (they beat the scale's)
+    fail: bool = False  # for tests of the sweep machinery: the job raises before running
+
+
+def register_configs() -> None:
+    """Register the schema with Hydra's ConfigStore (called by the entry point and tests)."""
+    from hydra.core.config_store import ConfigStore
+
+    cs = ConfigStore.instance()
+    cs.store(name="base_config", node=Config)
+
+
+# ----------------------------------------------------------------------- scales
+def apply_scale(cfg) -> Any:
+    """Merge ``cfg.scales[cfg.scale]`` into cfg (an OmegaConf DictConfig) and return the result.
+
+    The experiment's scale presets sit between its file and the command line: a key given on
+    the command line (recorded in ``cfg.overrides``) keeps its command-line value.
+    """
+    from omegaconf import OmegaConf
+
+    scales = cfg.get("scales") or {}
+    if cfg.scale not in ("ci", "quick", "thesis"):
+        raise ParameterError(f"scale = {cfg.scale!r} is invalid: allowed values are ci, quick, thesis")
+    if scales and cfg.scale not in scales:
+        raise ParameterError(f"scale = {cfg.scale!r} is not defined by this experiment: it has {sorted(scales)}")
+    over = scales.get(cfg.scale, {}) if scales else {}
+    if not over:
+        return cfg
+    merged = OmegaConf.merge(cfg, over)
+    for item in cfg.get("overrides") or []:
+        key = item.split("=", 1)[0].lstrip("+~")
+        if "=" in item and not key.startswith("hydra") and OmegaConf.select(cfg, key) is not None:
+            OmegaConf.update(merged, key, OmegaConf.select(cfg, key), merge=False)
+    return merged
+
+
+# ------------------------------------------------------------------- translation
+def make_material(mc) -> M.Material:
+    if mc.spec == "restitution":
+        for name in ("e_n", "beta"):
+            if mc.get(name) is None:
+                raise ParameterError(f"material.{name} is missing: spec=restitution needs e_n, beta, k_n, mu")
+        try:
+            return M.from_restitution(float(mc.e_n), float(mc.beta), float(mc.k_n), float(mc.mu))
+        except ParameterError as exc:
+            raise ParameterError(f"material.{exc}") from None
+    if mc.spec == "springs":
+        for name in ("eta_n", "k_t", "eta_t"):
+            if mc.get(name) is None:
+                raise ParameterError(f"material.{name} is missing: spec=springs needs k_n, eta_n, k_t, eta_t, mu")
+        try:
+            return M.from_springs(float(mc.k_n), float(mc.eta_n), float(mc.k_t), float(mc.eta_t), float(mc.mu))
+        except ParameterError as exc:
+            raise ParameterError(f"material.{exc}") from None
+    raise ParameterError(f"material.spec = {mc.spec!r} is invalid: allowed values are restitution, springs")
+
+
+def make_scene(sc, seed: int) -> S.Scene:
+    if sc.kind not in SCENARIO_KINDS:
+        raise ParameterError(f"scenario.kind = {sc.kind!r} is invalid: allowed values are {', '.join(SCENARIO_KINDS)}")
+    try:
+        if sc.kind == "slope":
+            n = sc.n_flowing
+            if sc.rho is not None:
+                L = sc.L if sc.floor != "bumpy" else (1.0 + S.FLOOR_GAP) * sc.n_s
+                if not sc.rho > 0:
+                    raise ParameterError(f"rho = {sc.rho} is invalid: allowed range is rho > 0")
+                n = int(round(sc.rho * L))
+            if n is None or n < 1:
+                raise ParameterError(f"n_flowing = {n} is invalid: allowed range is >= 1")
+            return S.slope(
+                int(n), float(sc.sin_theta), floor=sc.floor, n_s=sc.n_s, L=sc.L, diameters=tuple(sc.diameters),
+                init=sc.init, alpha=float(sc.alpha), rows=int(sc.rows), row_spacing=float(sc.row_spacing),
+                seed=seed, name=sc.name,
+            )
+        if sc.kind == "binary_collision":
+            return S.binary_collision(v_rel=float(sc.v_rel), b=float(sc.impact_parameter), spin=tuple(sc.spin),
+                                      diameters=tuple(sc.diameters))
+        if sc.kind == "ball_on_floor":
+            return S.ball_on_floor(v0=float(sc.v0), floor=sc.floor, height=sc.height, g=float(sc.g),
+                                   diameter=float(sc.diameters[1]), n_s=int(sc.n_s or 20))
+        return S.gas(int(sc.n_flowing), float(sc.L), float(sc.Ly), speed=float(sc.speed),
+                     diameters=tuple(sc.diameters), seed=seed)
+    except ParameterError as exc:
+        raise ParameterError(f"scenario.{exc}") from None
+
+
+def build(cfg):
+    """(scene, materials, simulation kwargs) from a composed, scaled config. Raises
+    ParameterError naming the parameter, before anything is allocated on a device."""
+    run, integ = cfg.run, cfg.integrator
+    if not (run.t_end > 0 and math.isfinite(run.t_end)):
+        raise ParameterError(f"run.t_end = {run.t_end} is invalid: allowed range is t_end > 0")
+    if run.replicas < 1:
+        raise ParameterError(f"run.replicas = {run.replicas} is invalid: allowed range is >= 1")
+    if not 0 <= run.t_avg_start < run.t_end:
+        raise ParameterError(f"run.t_avg_start = {run.t_avg_start} is invalid: allowed range is [0, t_end)")
+    out = cfg.output
+    for name in ("every", "bin_width", "flush_every_s", "checkpoint_every_s", "log_every_s"):
+        if not out[name] > 0:
+            raise ParameterError(f"output.{name} = {out[name]} is invalid: allowed range is > 0")
+    if out.snapshot_every < 0:
+        raise ParameterError(f"output.snapshot_every = {out.snapshot_every} is invalid: allowed range is >= 0")
+    if out.progress not in ("auto", "bar", "log", "none"):
+        raise ParameterError(f"output.progress = {out.progress!r} is invalid: allowed auto, bar, log, none")
+    mat = make_material(cfg.material)
+    scenes = [make_scene(cfg.scenario, int(run.seed) + r) for r in range(int(run.replicas))]
+    scene = scenes[0] if len(scenes) == 1 else S.Scene.stack(scenes)
+    kwargs = dict(
+        integrator=integ.name, dt=run.dt, device=run.device, precision=run.precision, sliding=integ.sliding,
+        skin=float(integ.skin), block=int(run.block), force_dt=bool(run.force_dt),
+    )
+    return scene, mat, kwargs
+
+
+def to_container(cfg) -> dict:
+    from omegaconf import OmegaConf
+
+    return OmegaConf.to_container(cfg, resolve=True)

@@ -1,0 +1,260 @@
+"""One run: config -> Simulation -> run.zarr (+ metrics.json, checkpoint.npz, figures).
+
+Plain Python, importable without Hydra: :func:`simulate` takes a composed OmegaConf config and
+a run directory. The entry point (``python -m warpgran``) wraps it.
+
+Cadences (``output`` group): a time-series row every ``every`` time units, a snapshot every
+``snapshot_every`` (and at t = 0 and at the end), a store flush every ``flush_every_s`` wall
+seconds, a checkpoint every ``checkpoint_every_s`` wall seconds (after a flush, so the store and
+the checkpoint agree). ``resume=RUN_DIR`` reloads the checkpoint, truncates the store to it and
+continues: in float64 on the CPU the result equals the uninterrupted run bit for bit.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import os
+import platform
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+from . import config as C
+from .engine import Simulation, SimulationError
+from .material import ParameterError
+from .store import RunStore, StoreError
+
+log = logging.getLogger("warpgran")
+
+CHECKPOINT = "checkpoint.npz"
+STORE = "run.zarr"
+
+
+def _versions() -> dict:
+    import warp
+    import zarr
+
+    from . import __version__
+
+    return {"warpgran": __version__, "warp": warp.__version__, "numpy": np.__version__, "zarr": zarr.__version__,
+            "python": platform.python_version()}
+
+
+def _git_commit() -> str:
+    here = os.path.dirname(os.path.abspath(__file__))
+    try:
+        out = subprocess.run(["git", "-C", here, "rev-parse", "HEAD"], capture_output=True, text=True, timeout=5)
+        dirty = subprocess.run(["git", "-C", here, "status", "--porcelain", "--untracked-files=no"],
+                               capture_output=True, text=True, timeout=5)
+        return out.stdout.strip() + ("-dirty" if dirty.stdout.strip() else "") if out.returncode == 0 else "unknown"
+    except Exception:  # noqa: BLE001
+        return "unknown"
+
+
+class Progress:
+    """A tqdm bar on a terminal, quiet log lines otherwise."""
+
+    def __init__(self, mode: str, total_steps: int, dt: float, every_s: float, start_step: int = 0):
+        if mode == "auto":
+            mode = "bar" if sys.stderr.isatty() else "log"
+        self.mode, self.total, self.dt, self.every_s = mode, total_steps, dt, every_s
+        self.t0 = time.perf_counter()
+        self.s0 = start_step
+        self.last_log = self.t0
+        self.bar = None
+        if mode == "bar":
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=total_steps, initial=start_step, unit="step", unit_scale=True, dynamic_ncols=True)
+
+    def update(self, step: int, energy: float) -> None:
+        now = time.perf_counter()
+        rate = (step - self.s0) / max(now - self.t0, 1e-9)
+        if self.bar is not None:
+            self.bar.n = step
+            self.bar.set_postfix_str(f"t={step * self.dt:.4g} E={energy:.3g}", refresh=False)
+            self.bar.refresh()
+        elif self.mode == "log" and now - self.last_log >= self.every_s:
+            eta = (self.total - step) / rate if rate > 0 else float("inf")
+            log.info("t = %.6g (%d/%d steps, %.3g steps/s, ETA %.0f s), E = %.4g",
+                     step * self.dt, step, self.total, rate, eta, energy)
+            self.last_log = now
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+def _density(x: np.ndarray, replica: np.ndarray, n_rep: int, L: float, n_bins: int) -> np.ndarray:
+    b = np.minimum((x / L * n_bins).astype(np.int64), n_bins - 1)
+    h = np.zeros((n_rep, n_bins))
+    np.add.at(h, (replica, b), 1.0)
+    return h / (L / n_bins)
+
+
+def _save_checkpoint(run_dir: str, sim: Simulation, store: RunStore, extra: dict) -> None:
+    data = sim.checkpoint()
+    data["_n_time"] = np.array(store.n_time)
+    data["_n_snap"] = np.array(store.n_snap)
+    data["_extra"] = np.array(json.dumps(extra))
+    tmp = os.path.join(run_dir, CHECKPOINT + ".tmp.npz")
+    np.savez(tmp, **data)
+    os.replace(tmp, os.path.join(run_dir, CHECKPOINT))
+
+
+def simulate(cfg, run_dir: str, stop_after_rows: int | None = None) -> dict:
+    """Run the composed config ``cfg`` into ``run_dir``; returns the metrics.
+
+    Raises ParameterError (bad input, before any kernel runs), SimulationError (the run blew up:
+    the store is flushed and marked failed, the last checkpoint kept) or StoreError.
+    ``stop_after_rows`` interrupts the run after that many rows (tests of resume).
+    """
+    from omegaconf import OmegaConf
+
+    resume = cfg.get("resume")
+    if resume:
+        run_dir, cfg = _resume_config(resume)
+    cfg = C.apply_scale(cfg)
+    scene, mat, kwargs = C.build(cfg)
+    sim = Simulation(scene, mat, **kwargs)  # validates dt and device before any kernel runs
+    total = int(round(cfg.run.t_end / sim.dt))
+    n_every = max(1, int(round(cfg.output.every / sim.dt)))
+    # snapshots every k rows (the snapshot cadence is rounded to a multiple of the row cadence)
+    rows_per_snap = max(1, int(round(cfg.output.snapshot_every / cfg.output.every))) if cfg.output.snapshot_every > 0 else 0
+    os.makedirs(run_dir, exist_ok=True)
+    store_path = os.path.join(run_dir, STORE)
+    resolved = C.to_container(cfg)
+
+    if resume:
+        ck = dict(np.load(os.path.join(run_dir, CHECKPOINT)))
+        sim.restore(ck)
+        store = RunStore.open(store_path)
+        store.truncate(int(ck["_n_time"]), int(ck["_n_snap"]))
+        store.set_status("running", f"resumed at step {sim.step}")
+        log.info("resuming %s at step %d (t = %.6g)", run_dir, sim.step, sim.time)
+    else:
+        floor_x = scene.floor.disk_positions()[:, 0] if scene.floor.kind == "bumpy" else None
+        store = RunStore.create(
+            store_path, n_replicas=scene.n_replicas, diameter=scene.diameter, replica=scene.replica, L=scene.L,
+            bin_width=float(cfg.output.bin_width), floor_x=floor_x,
+            attrs={
+                "experiment": dict(resolved["experiment"]), "config": resolved, "versions": _versions(),
+                "git_commit": _git_commit(), "device": str(sim.device), "precision": sim.precision,
+                "physics": sim.physics, "seed": int(cfg.run.seed), "dt": sim.dt,
+                "floor": {"kind": scene.floor.kind, "diameter": scene.floor.diameter, "n_s": scene.floor.n_s},
+                "Ly": scene.Ly,
+                "material": {"k_n": mat.k_n, "eta_n": mat.eta_n, "k_t": mat.k_t, "eta_t": mat.eta_t, "mu": mat.mu,
+                             "e_n": mat.e_n, "beta": mat.beta, "tau_c": mat.tau_c, "tau_w": mat.tau_w},
+                "t_end": float(cfg.run.t_end), "total_steps": total,
+            },
+        )
+        with open(os.path.join(run_dir, "config.resolved.yaml"), "w") as fh:
+            fh.write(OmegaConf.to_yaml(cfg, resolve=True))
+    n_bins = int(store.group["xbin"].shape[0])
+    counts = scene.counts()
+
+    def record_row():
+        e = sim.kinetic_energy()
+        obs = sim.observables()
+        rep = scene.replica
+        R = scene.n_replicas
+
+        def per_rep(a):
+            return np.bincount(rep, weights=a, minlength=R)
+
+        st = sim.state()
+        store.append_row({
+            "time": sim.time, "step": sim.step,
+            "energy": per_rep(e) / counts, "energy_tagged": e[0],
+            "collisions_pp": per_rep(obs.begun_pp).round(), "collisions_floor": per_rep(obs.begun_floor).round(),
+            "contact_steps_pp": per_rep(obs.steps_pp).round(), "contact_steps_floor": per_rep(obs.steps_floor).round(),
+            "contact_steps_multi": per_rep(obs.steps_multi).round(), "energy_steps": per_rep(obs.energy_sum),
+            "density": _density(st["x"][:, 0], rep, R, scene.L, n_bins),
+        })
+        return st, float(np.mean(per_rep(e) / counts))
+
+    def record_snapshot(st):
+        store.append_snapshot(sim.time, sim.step, {"x": st["x"][:, 0], "y": st["x"][:, 1], "vx": st["v"][:, 0],
+                                         "vy": st["v"][:, 1], "omega": st["omega"]})
+
+    if not resume:
+        st, _ = record_row()
+        record_snapshot(st)
+        store.flush(sim.step)
+        _save_checkpoint(run_dir, sim, store, {})
+
+    progress = Progress(cfg.output.progress, total, sim.dt, cfg.output.log_every_s, start_step=sim.step)
+    t_flush = t_ckpt = time.perf_counter()
+    rows = 0
+    try:
+        while sim.step < total:
+            target = min(total, (sim.step // n_every + 1) * n_every)
+            sim.run(target - sim.step)
+            st, e_now = record_row()
+            rows += 1
+            if (rows_per_snap and (sim.step // n_every) % rows_per_snap == 0) or sim.step == total:
+                record_snapshot(st)
+            now = time.perf_counter()
+            if now - t_flush >= cfg.output.flush_every_s:
+                store.flush(sim.step)
+                t_flush = now
+            if now - t_ckpt >= cfg.output.checkpoint_every_s:
+                store.flush(sim.step)
+                _save_checkpoint(run_dir, sim, store, {})
+                t_flush = t_ckpt = now
+            progress.update(sim.step, e_now)
+            if stop_after_rows is not None and rows >= stop_after_rows:
+                store.flush(sim.step)
+                _save_checkpoint(run_dir, sim, store, {})
+                raise KeyboardInterrupt(f"stopped after {rows} rows (test hook)")
+    except KeyboardInterrupt:
+        progress.close()
+        store.flush(sim.step)
+        _save_checkpoint(run_dir, sim, store, {})
+        store.set_status("interrupted", f"interrupted at step {sim.step}; resume with resume={run_dir}")
+        raise
+    except SimulationError as exc:
+        progress.close()
+        store.flush(sim.step)
+        store.set_status("failed", str(exc))
+        raise
+    progress.close()
+    store.flush(sim.step)
+    _save_checkpoint(run_dir, sim, store, {})
+    wall = sim.wall_time
+
+    from .analysis import run_analysis
+
+    metrics = run_analysis(cfg.experiment.analysis, run_dir, store_path, cfg, mat)
+    metrics.update({"steps": total, "wall_s": wall, "steps_per_s": total / wall if wall > 0 else float("nan"),
+                    "status": "complete"})
+    store.set_attrs(metrics=metrics)
+    store.set_status("complete", "")
+    with open(os.path.join(run_dir, "metrics.json"), "w") as fh:
+        json.dump(metrics, fh, indent=1, default=float)
+    return metrics
+
+
+def _resume_config(path: str):
+    """(run_dir, config) of the run to resume, from its store (not from the command line)."""
+    from omegaconf import OmegaConf
+
+    run_dir = path[:-len(STORE)].rstrip("/") if path.rstrip("/").endswith(STORE) else path
+    store_path = os.path.join(run_dir, STORE)
+    if not os.path.isdir(run_dir):
+        raise ParameterError(f"resume = {path!r} is invalid: no such directory (give a run directory holding run.zarr)")
+    try:
+        store = RunStore.open(store_path, mode="r")
+    except StoreError as exc:
+        raise ParameterError(f"resume = {path!r} is invalid: {exc}") from None
+    if not os.path.exists(os.path.join(run_dir, CHECKPOINT)):
+        raise ParameterError(f"resume = {path!r} is invalid: it has no {CHECKPOINT} to continue from")
+    if store.attrs.get("status") == "complete":
+        raise ParameterError(f"resume = {path!r} is invalid: that run is already complete")
+    cfg = OmegaConf.create(store.attrs["config"])
+    cfg.resume = None
+    return run_dir, cfg

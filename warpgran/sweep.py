@@ -1,0 +1,129 @@
+"""Multirun summary: a Hydra callback that gathers every job's metrics against the swept
+parameters into ``summary.csv`` / ``summary.json`` and a plot, in the sweep directory.
+
+A job that failed (``status.json`` says so, or it left no metrics) is listed with its message;
+it does not stop the others (the entry point catches its error) and the summary names it.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+
+from hydra.experimental.callback import Callback
+
+SUMMARY_METRICS = ("E", "N_c", "N_w", "t_c", "t_w", "multi_c", "multi_w", "t_multi", "E_final")
+
+
+def _parse_overrides(job_dir: str) -> dict:
+    import yaml
+
+    path = os.path.join(job_dir, ".hydra", "overrides.yaml")
+    if not os.path.exists(path):
+        return {}
+    out = {}
+    for item in yaml.safe_load(open(path)) or []:
+        if "=" in item:
+            k, v = item.split("=", 1)
+            out[k.lstrip("+~")] = v
+    return out
+
+
+def collect(sweep_dir: str) -> list[dict]:
+    """One record per job directory: overrides, status, message, metrics."""
+    rows = []
+    for name in sorted(os.listdir(sweep_dir), key=lambda s: (len(s), s)):
+        job = os.path.join(sweep_dir, name)
+        if not (os.path.isdir(job) and name.isdigit()):
+            continue
+        rec = {"job": int(name), "dir": job, "overrides": _parse_overrides(job), "status": "unknown", "message": ""}
+        st = os.path.join(job, "status.json")
+        if os.path.exists(st):
+            rec.update(json.load(open(st)))
+        met = os.path.join(job, "metrics.json")
+        if os.path.exists(met):
+            rec["metrics"] = json.load(open(met))
+        elif rec["status"] in ("unknown", "complete"):
+            rec["status"] = "failed"
+            rec["message"] = rec["message"] or "no metrics.json (the job died)"
+        rows.append(rec)
+    return rows
+
+
+def _numeric(v):
+    try:
+        return float(v)
+    except (TypeError, ValueError):
+        return None
+
+
+def write_summary(sweep_dir: str) -> list[dict]:
+    rows = collect(sweep_dir)
+    keys = sorted({k for r in rows for k in r["overrides"]})
+    swept = [k for k in keys if len({r["overrides"].get(k) for r in rows}) > 1] or keys
+    with open(os.path.join(sweep_dir, "summary.csv"), "w", newline="") as fh:
+        w = csv.writer(fh)
+        cols = [m for m in SUMMARY_METRICS if any(m in r.get("metrics", {}) for r in rows)]
+        w.writerow(["job", *swept, "status", *cols, *(c + "_err" for c in cols), "message"])
+        for r in rows:
+            m = r.get("metrics", {})
+            w.writerow([r["job"], *(r["overrides"].get(k, "") for k in swept), r["status"],
+                        *(m.get(c, "") for c in cols), *(m.get(c + "_err", "") for c in cols), r["message"]])
+    with open(os.path.join(sweep_dir, "summary.json"), "w") as fh:
+        json.dump({"swept": swept, "jobs": rows,
+                   "failed": [{"job": r["job"], "overrides": r["overrides"], "message": r["message"]}
+                              for r in rows if r["status"] != "complete"]}, fh, indent=1, default=str)
+    _plot(sweep_dir, rows, swept)
+    return rows
+
+
+def _plot(sweep_dir, rows, swept):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ok = [r for r in rows if r["status"] == "complete" and "metrics" in r]
+    if not ok or not swept:
+        return
+    par = swept[0]
+    xs = [_numeric(r["overrides"].get(par)) for r in ok]
+    if any(x is None for x in xs):
+        return
+    metrics = [m for m in SUMMARY_METRICS if all(m in r["metrics"] for r in ok)]
+    if not metrics:
+        return
+    inv = par.endswith("k_n")  # the thesis plots against 1/k_n
+    n = len(metrics)
+    fig, axes = plt.subplots(1, n, figsize=(3.2 * n, 3.0), squeeze=False)
+    for ax, m in zip(axes[0], metrics):
+        order = sorted(range(len(ok)), key=lambda i: xs[i])
+        x = [1.0 / xs[i] if inv else xs[i] for i in order]
+        y = [ok[i]["metrics"][m] for i in order]
+        err = [ok[i]["metrics"].get(m + "_err", 0.0) or 0.0 for i in order]
+        err = [0.0 if (e is None or (isinstance(e, float) and math.isnan(e))) else e for e in err]
+        ax.errorbar(x, y, yerr=err, marker="o", ms=3, lw=1, capsize=2)
+        if all(v > 0 for v in x):
+            ax.set_xscale("log")
+        if all(isinstance(v, (int, float)) and v > 0 for v in y):
+            ax.set_yscale("log")
+        ax.set_xlabel(f"1/{par.split('.')[-1]}" if inv else par)
+        ax.set_title(m)
+    fig.tight_layout()
+    fig.savefig(os.path.join(sweep_dir, "summary.png"), dpi=110)
+    plt.close(fig)
+
+
+class SummaryCallback(Callback):
+    """Hydra callback: writes the summary when a multirun ends."""
+
+    def on_multirun_end(self, config, **kwargs) -> None:
+        sweep_dir = config.hydra.sweep.dir
+        if os.path.isdir(sweep_dir):
+            rows = write_summary(sweep_dir)
+            failed = [r for r in rows if r["status"] != "complete"]
+            print(f"warpgran: sweep summary in {sweep_dir}/summary.csv: {len(rows) - len(failed)} complete, "
+                  f"{len(failed)} failed" + "".join(f"\n  job {r['job']} {r['overrides']}: {r['message']}"
+                                                      for r in failed))
