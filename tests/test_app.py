@@ -161,3 +161,21 @@ def test_multirun_with_a_failing_job(tmp_path):
     csv = (sweep / "summary.csv").read_text()
     assert "material.e_n" in csv.splitlines()[0] and "failed" in csv and "complete" in csv
     assert "1 failed" in r.stdout
+
+
+def test_analysis_notebook_runs_against_a_ci_run(ci_run):
+    import nbformat
+    from nbclient import NotebookClient
+
+    d, _ = ci_run
+    nb = nbformat.read(os.path.join(ROOT, "experiments", "analysis.ipynb"), as_version=4)
+    os.environ["WARPGRAN_RUN"] = str(d)
+    try:
+        NotebookClient(nb, timeout=300, kernel_name="python3", resources={"metadata": {"path": ROOT}}).execute()
+    finally:
+        del os.environ["WARPGRAN_RUN"]
+    outputs = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", [])]
+    assert not [o for o in outputs if o.get("output_type") == "error"]
+    assert sum(1 for o in outputs if "image/png" in o.get("data", {})) >= 4
+    text = "".join(o.get("text", "") for o in outputs)
+    assert "status: complete" in text and '"N_c"' in text

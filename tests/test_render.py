@@ -46,7 +46,7 @@ def _make(run_dir, n_snap=N_SNAP, floor="bumpy"):
     for k in range(n_snap):
         f = _snap_fields(k, rng)
         snaps.append(f)
-        st.append_snapshot(k * 1.0, k * 10000, f)
+        st.append_snapshot(k * 1.0, k * 1000, f)
     st.flush(steps_done=N_TIME)
     st.set_status("complete")
     return snaps
