@@ -135,7 +135,7 @@ def test_sigkill_then_resume_equals_uninterrupted(tmp_path):
     p.wait()
     assert len(seen) >= 3, "the run finished before it could be killed"
     ds = xr.open_zarr(cut / "run.zarr", consolidated=False)  # readable after the kill
-    assert ds.attrs["status"] == "running" and 0 < ds.sizes["time"] < 121
+    assert ds.attrs["status"] == "incomplete" and 0 < ds.sizes["time"] < 121
     r = cli(f"resume={cut}", f"hydra.run.dir={tmp_path / 'resume_log'}")
     assert r.returncode == 0, r.stderr[-3000:]
     ref = tmp_path / "ref"

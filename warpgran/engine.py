@@ -320,7 +320,8 @@ class Simulation:
                 self._forces(1)
                 self._launch(
                     k.ab2_update, n,
-                    [*body, *chk[:2], self.x, self.v, self.w, self.a, self.alpha, self.obs_energy, self.rebuild_flag],
+                    [*body, *chk[:2], self.x, self.v, self.w, self.a, self.alpha, self.obs_energy, self.rebuild_flag,
+                     self.step_counter],
                 )
             elif self.integrator == "gear3":
                 gear = [self.x, self.v, self.a, self.b, self.w, self.alpha, self.beta3]
@@ -329,9 +330,9 @@ class Simulation:
                 self._neighbors()
                 self._forces(1)
                 if last:
-                    self._launch(k.gear_correct, n, [*body, *gear, self.obs_energy])
+                    self._launch(k.gear_correct, n, [*body, *gear, self.obs_energy, self.step_counter])
                 else:
-                    self._launch(k.gear_correct_predict, n, [*body, *chk, *gear, self.obs_energy])
+                    self._launch(k.gear_correct_predict, n, [*body, *chk, *gear, self.obs_energy, self.step_counter])
             else:
                 verlet = [self.x, self.v, self.w, self.a, self.alpha]
                 if s == 0:
@@ -341,11 +342,10 @@ class Simulation:
                 if last:
                     self._launch(
                         k.verlet_kick, n,
-                        [*body[:-2], self.v, self.w, self.a, self.alpha, self.obs_energy],
+                        [*body[:-2], self.v, self.w, self.a, self.alpha, self.obs_energy, self.step_counter],
                     )
                 else:
-                    self._launch(k.verlet_kick_kick_drift, n, [*body, *chk, *verlet, self.obs_energy])
-            self._launch(k.advance_step, 1, [self.step_counter])
+                    self._launch(k.verlet_kick_kick_drift, n, [*body, *chk, *verlet, self.obs_energy, self.step_counter])
 
     def _prime(self):
         """Build the neighbour list and the accelerations of the initial state (no commit)."""

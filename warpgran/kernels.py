@@ -73,7 +73,6 @@ class KernelSet:
     verlet_kick_kick_drift: object
     verlet_kick_drift: object
     verlet_kick: object
-    advance_step: object
     health_check: object
     kinetic_energy: object
     contact_probe: object
@@ -616,6 +615,7 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
         alpha_prev: wp.array(dtype=real),
         obs_energy: wp.array(dtype=wp.float64),
         flag: wp.array(dtype=wp.int32),
+        step: wp.array(dtype=wp.int64),
     ):
         """Second-order Adams-Bashforth for velocities, trapezoidal rule for positions (sec. 4.3):
         v' = v + dt (3 a_n - a_{n-1}) / 2,  x' = x + dt (v + v') / 2; the same for omega.
@@ -638,6 +638,8 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
         a_prev[i] = a
         alpha_prev[i] = al
         obs_energy[i] = obs_energy[i] + wp.float64(energy(mass[i], inertia[i], vn, wn))
+        if i == 0:  # the step counter advances with the last kernel of the step
+            step[0] = step[0] + wp.int64(1)
 
     @kernel
     def gear_predict(
@@ -692,6 +694,7 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
         alpha: wp.array(dtype=real),
         beta3: wp.array(dtype=real),
         obs_energy: wp.array(dtype=wp.float64),
+        step: wp.array(dtype=wp.int64),
     ):
         """Gear corrector, 4 values for a second-order equation (third order, section 6.1):
         with D = (a_c - a_p) dt^2/2 in scaled variables, r_k += c_k D, c = (1/6, 5/6, 1, 1/3)."""
@@ -710,6 +713,8 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
         alpha[i] = alc
         beta3[i] = beta3[i] + dal * (real(1.0) / dt)
         obs_energy[i] = obs_energy[i] + wp.float64(energy(mass[i], inertia[i], vn, wn))
+        if i == 0:  # the step counter advances with the last kernel of the step
+            step[0] = step[0] + wp.int64(1)
 
     @kernel
     def gear_correct_predict(
@@ -735,6 +740,7 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
         alpha: wp.array(dtype=real),
         beta3: wp.array(dtype=real),
         obs_energy: wp.array(dtype=wp.float64),
+        step: wp.array(dtype=wp.int64),
     ):
         """gear_correct of this step followed by gear_predict of the next, in one pass (the
         same arithmetic, in the same order, as the two kernels: results are bit-identical)."""
@@ -761,6 +767,8 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
         w[i] = wc + dt * alc + h2 * btc
         alpha[i] = alc + dt * btc
         beta3[i] = btc
+        if i == 0:  # the step counter advances with the last kernel of the step
+            step[0] = step[0] + wp.int64(1)
 
     @kernel
     def verlet_kick_kick_drift(
@@ -784,6 +792,7 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
         a: wp.array(dtype=vec2),
         alpha: wp.array(dtype=real),
         obs_energy: wp.array(dtype=wp.float64),
+        step: wp.array(dtype=wp.int64),
     ):
         """verlet_kick of this step followed by verlet_kick_drift of the next (bit-identical)."""
         i = wp.tid()
@@ -800,6 +809,8 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
         xn = wrap_position(x[i] + dt * vh, L, Ly)
         x[i] = xn
         moved(xn, x_ref[i], L, Ly, half_skin, flag)
+        if i == 0:  # the step counter advances with the last kernel of the step
+            step[0] = step[0] + wp.int64(1)
 
     @kernel
     def verlet_kick_drift(
@@ -840,6 +851,7 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
         a: wp.array(dtype=vec2),
         alpha: wp.array(dtype=real),
         obs_energy: wp.array(dtype=wp.float64),
+        step: wp.array(dtype=wp.int64),
     ):
         """Velocity Verlet, second half with the forces at the new positions (and half-step
         velocities, as usual in DEM): v += a' dt/2, omega += alpha' dt/2."""
@@ -853,10 +865,8 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
         a[i] = an
         alpha[i] = aln
         obs_energy[i] = obs_energy[i] + wp.float64(energy(mass[i], inertia[i], vn, wn))
-
-    @kernel
-    def advance_step(step: wp.array(dtype=wp.int64)):
-        step[0] = step[0] + wp.int64(1)
+        if i == 0:  # the step counter advances with the last kernel of the step
+            step[0] = step[0] + wp.int64(1)
 
     @kernel
     def health_check(
@@ -915,7 +925,6 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
         verlet_kick_kick_drift=verlet_kick_kick_drift,
         verlet_kick_drift=verlet_kick_drift,
         verlet_kick=verlet_kick,
-        advance_step=advance_step,
         health_check=health_check,
         kinetic_energy=kinetic_energy,
         contact_probe=contact_probe,

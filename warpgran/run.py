@@ -134,7 +134,7 @@ def simulate(cfg, run_dir: str, stop_after_rows: int | None = None) -> dict:
         sim.restore(ck)
         store = RunStore.open(store_path)
         store.truncate(int(ck["_n_time"]), int(ck["_n_snap"]))
-        store.set_status("running", f"resumed at step {sim.step}")
+        store.set_status("incomplete", f"resumed at step {sim.step}")
         log.info("resuming %s at step %d (t = %.6g)", run_dir, sim.step, sim.time)
     else:
         floor_x = scene.floor.disk_positions()[:, 0] if scene.floor.kind == "bumpy" else None

@@ -19,18 +19,20 @@ snapshots, dims (snap[, disk]):
 static:
     diameter (disk), replica_of (disk), xbin (xbin, bin centres), floor_x (floor_disk)
 
-Root attributes: ``status`` ("running", "complete", "failed", "interrupted"), ``message``,
+Root attributes: ``status`` ("incomplete", "complete", "failed", "interrupted"), ``message``,
 ``store_version``, ``experiment``, ``config`` (resolved), ``versions``, ``git_commit``,
 ``device``, ``precision``, ``physics``, ``seed``, ``dt``, ``L``, ``Ly``, ``n_replicas``, ``n_disks``,
 ``bin_width`` (L / number of bins), ``floor`` ({kind, diameter, n_s}), ``material``,
 ``steps_done``, ``metrics`` (when complete).
 
 Rows are buffered and flushed in blocks (``flush``): a run killed between flushes keeps
-everything up to the last flush, and its status stays "running" (read it as incomplete).
+everything up to the last flush, and its status stays "incomplete" (with ``last_flush``, the
+wall-clock time of the last flush, a reader can tell a live run from a dead one).
 """
 
 from __future__ import annotations
 
+import datetime
 import json
 import math
 import os
@@ -115,7 +117,7 @@ class RunStore:
         g.create_array("xbin", data=(np.arange(n_bins) + 0.5) * bw, dimension_names=["xbin"])
         if floor_x is not None:
             g.create_array("floor_x", data=np.asarray(floor_x, "f8"), dimension_names=["floor_disk"])
-        base = {"store_version": STORE_VERSION, "status": "running", "message": "", "steps_done": 0,
+        base = {"store_version": STORE_VERSION, "status": "incomplete", "message": "", "steps_done": 0,
                 "n_disks": n_disks, "n_replicas": n_replicas, "L": L, "bin_width": bw}
         g.attrs.update(_jsonable({**base, **attrs}))
         return cls(g, path)
@@ -169,7 +171,8 @@ class RunStore:
                 arr[n:n + k] = block
             self._snaps = []
         if steps_done is not None:
-            self.group.attrs["steps_done"] = int(steps_done)
+            self.group.attrs.update({"steps_done": int(steps_done),
+                                     "last_flush": datetime.datetime.now(datetime.timezone.utc).isoformat()})
 
     def truncate(self, n_time: int, n_snap: int) -> None:
         """Drop rows written after a checkpoint (resume recomputes them identically)."""
