@@ -64,7 +64,8 @@ def main(cfg: DictConfig) -> float | None:
         metrics = simulate(cfg, run_dir)
         _write_status(run_dir, "complete", "")
         log.info("done: %s", json.dumps({k: v for k, v in metrics.items() if not isinstance(v, (list, dict))}))
-        return float(metrics.get("E", metrics.get("E_final", float("nan"))))
+        value = metrics.get("E", metrics.get("E_final"))  # a number for Hydra sweepers, if there is one
+        return float(value) if isinstance(value, (int, float)) else None
     except (ParameterError, StoreError) as exc:
         msg = str(exc)
         log.error("bad input: %s", msg)

@@ -32,6 +32,9 @@ class ScenarioConf:
     # slope
     n_flowing: Optional[int] = 50
     rho: Optional[float] = None  # N = round(rho L) when set (section 6.2)
+    # a batch over a grid: one replica per (sin_theta, rho) pair and trial (run.replicas trials)
+    sin_theta_values: Optional[list] = None
+    rho_values: Optional[list] = None
     floor: str = "bumpy"
     n_s: Optional[int] = 50
     L: Optional[float] = None
@@ -88,6 +91,9 @@ class RunConf:
     precision: str = "float64"
     replicas: int = 1  # independent copies with seeds seed, seed+1, ... in one batch
     block: int = 100
+    # stop before t_end: "none", or "phase_decided" (every replica accelerated, E > e_accelerated,
+    # or stopped, E < e_stopped; section 6.2's rule, so the outcome is certain)
+    stop_when: str = "none"
 
 
 @dataclass
@@ -113,6 +119,7 @@ class ExperimentConf:
     description: str = "a run composed from the groups, without an experiment file"
     thesis: str = ""
     analysis: str = "generic"
+    params: dict = field(default_factory=dict)  # parameters of the analysis (thresholds, times)
 
 
 @dataclass
@@ -215,6 +222,22 @@ def make_scene(sc, seed: int) -> S.Scene:
         raise ParameterError(f"scenario.{exc}") from None
 
 
+def replica_table(cfg) -> list[dict]:
+    """One row per replica: sin_theta, rho (None: n_flowing) and seed. A grid given by
+    scenario.sin_theta_values x scenario.rho_values, each point with run.replicas trials of seeds
+    seed, seed + 1, ... (the phase diagram's batch); otherwise run.replicas copies."""
+    sc, run = cfg.scenario, cfg.run
+    thetas = list(sc.sin_theta_values) if sc.get("sin_theta_values") else [sc.sin_theta]
+    rhos = list(sc.rho_values) if sc.get("rho_values") else [sc.rho]
+    rows = []
+    for st in thetas:
+        for rho in rhos:
+            for k in range(int(run.replicas)):
+                rows.append({"sin_theta": float(st), "rho": None if rho is None else float(rho),
+                             "seed": int(run.seed) + k})
+    return rows
+
+
 def build(cfg):
     """(scene, materials, simulation kwargs) from a composed, scaled config. Raises
     ParameterError naming the parameter, before anything is allocated on a device."""
@@ -231,10 +254,17 @@ def build(cfg):
             raise ParameterError(f"output.{name} = {out[name]} is invalid: allowed range is > 0")
     if out.snapshot_every < 0:
         raise ParameterError(f"output.snapshot_every = {out.snapshot_every} is invalid: allowed range is >= 0")
+    if run.stop_when not in ("none", "phase_decided"):
+        raise ParameterError(f"run.stop_when = {run.stop_when!r} is invalid: allowed none, phase_decided")
     if out.progress not in ("auto", "bar", "log", "none"):
         raise ParameterError(f"output.progress = {out.progress!r} is invalid: allowed auto, bar, log, none")
     mat = make_material(cfg.material)
-    scenes = [make_scene(cfg.scenario, int(run.seed) + r) for r in range(int(run.replicas))]
+    table = replica_table(cfg)
+    scenes = []
+    for row in table:
+        sc = cfg.scenario.copy()
+        sc.sin_theta, sc.rho = row["sin_theta"], row["rho"]
+        scenes.append(make_scene(sc, row["seed"]))
     scene = scenes[0] if len(scenes) == 1 else S.Scene.stack(scenes)
     kwargs = dict(
         integrator=integ.name, dt=run.dt, device=run.device, precision=run.precision, sliding=integ.sliding,

@@ -149,7 +149,7 @@ def simulate(cfg, run_dir: str, stop_after_rows: int | None = None) -> dict:
                 "Ly": scene.Ly,
                 "material": {"k_n": mat.k_n, "eta_n": mat.eta_n, "k_t": mat.k_t, "eta_t": mat.eta_t, "mu": mat.mu,
                              "e_n": mat.e_n, "beta": mat.beta, "tau_c": mat.tau_c, "tau_w": mat.tau_w},
-                "t_end": float(cfg.run.t_end), "total_steps": total,
+                "t_end": float(cfg.run.t_end), "total_steps": total, "replicas": C.replica_table(cfg),
             },
         )
         with open(os.path.join(run_dir, "config.resolved.yaml"), "w") as fh:
@@ -167,6 +167,7 @@ def simulate(cfg, run_dir: str, stop_after_rows: int | None = None) -> dict:
             return np.bincount(rep, weights=a, minlength=R)
 
         st = sim.state()
+        e_rep = per_rep(e) / counts
         store.append_row({
             "time": sim.time, "step": sim.step,
             "energy": per_rep(e) / counts, "energy_tagged": e[0],
@@ -175,18 +176,24 @@ def simulate(cfg, run_dir: str, stop_after_rows: int | None = None) -> dict:
             "contact_steps_multi": per_rep(obs.steps_multi).round(), "energy_steps": per_rep(obs.energy_sum),
             "density": _density(st["x"][:, 0], rep, R, scene.L, n_bins),
         })
-        return st, float(np.mean(per_rep(e) / counts))
+        return st, float(np.mean(e_rep)), e_rep
 
     def record_snapshot(st):
         store.append_snapshot(sim.time, sim.step, {"x": st["x"][:, 0], "y": st["x"][:, 1], "vx": st["v"][:, 0],
                                          "vy": st["v"][:, 1], "omega": st["omega"]})
 
     if not resume:
-        st, _ = record_row()
+        st, _, _ = record_row()
         record_snapshot(st)
         store.flush(sim.step)
         _save_checkpoint(run_dir, sim, store, {})
 
+    from .analysis.chapter6 import PHASE_DEFAULTS
+
+    phase = {**PHASE_DEFAULTS, **dict(cfg.experiment.get("params") or {})}
+    e_max = np.zeros(scene.n_replicas)
+    if resume and store.n_time:
+        e_max = np.max(store.read("energy"), axis=0)
     progress = Progress(cfg.output.progress, total, sim.dt, cfg.output.log_every_s, start_step=sim.step)
     t_flush = t_ckpt = time.perf_counter()
     rows = 0
@@ -194,9 +201,13 @@ def simulate(cfg, run_dir: str, stop_after_rows: int | None = None) -> dict:
         while sim.step < total:
             target = min(total, (sim.step // n_every + 1) * n_every)
             sim.run(target - sim.step)
-            st, e_now = record_row()
+            st, e_now, e_rep = record_row()
             rows += 1
-            if (rows_per_snap and (sim.step // n_every) % rows_per_snap == 0) or sim.step == total:
+            decided = False
+            if cfg.run.stop_when == "phase_decided":
+                e_max = np.maximum(e_max, e_rep)
+                decided = bool(np.all((e_max > phase["e_accelerated"]) | (e_rep < phase["e_stopped"])))
+            if (rows_per_snap and (sim.step // n_every) % rows_per_snap == 0) or sim.step == total or decided:
                 record_snapshot(st)
             now = time.perf_counter()
             if now - t_flush >= cfg.output.flush_every_s:
@@ -207,6 +218,10 @@ def simulate(cfg, run_dir: str, stop_after_rows: int | None = None) -> dict:
                 _save_checkpoint(run_dir, sim, store, {})
                 t_flush = t_ckpt = now
             progress.update(sim.step, e_now)
+            if decided:
+                log.info("every replica's outcome is decided at t = %.6g: stopping early (run.stop_when)", sim.time)
+                store.set_attrs(stopped_early_at=sim.time)
+                break
             if stop_after_rows is not None and rows >= stop_after_rows:
                 store.flush(sim.step)
                 _save_checkpoint(run_dir, sim, store, {})
@@ -230,7 +245,7 @@ def simulate(cfg, run_dir: str, stop_after_rows: int | None = None) -> dict:
     from .analysis import run_analysis
 
     metrics = run_analysis(cfg.experiment.analysis, run_dir, store_path, cfg, mat)
-    metrics.update({"steps": total, "wall_s": wall, "steps_per_s": total / wall if wall > 0 else float("nan"),
+    metrics.update({"steps": sim.step, "wall_s": wall, "steps_per_s": sim.step / wall if wall > 0 else float("nan"),
                     "status": "complete"})
     store.set_attrs(metrics=metrics)
     store.set_status("complete", "")

@@ -275,6 +275,8 @@ def slope(
     (up to 1000 times; documented departure from eq. 6.1, which does not say).
     init="lattice" is section 4.3.3: ``rows`` rows with regular x spacing, rows ``row_spacing``
     apart, only the top row at random heights (alpha times a uniform number in [0, 1)).
+    init="inhomogeneous" is the strongly inhomogeneous start of figure 6.6(e): eq. 6.1's rule with
+    all disks packed into the first half of the slope (x_i = (L/2N)(i - 1)), the other half empty.
     """
     if n_flowing < 1:
         raise ParameterError(f"n_flowing = {n_flowing} is invalid: allowed range is >= 1")
@@ -295,8 +297,9 @@ def slope(
     d = _diameters(rng, n_flowing, *diameters)
     r = 0.5 * d
     x = np.zeros((n_flowing, 2))
-    if init == "random_heights":
-        x[:, 0] = (L / n_flowing) * np.arange(n_flowing)
+    if init in ("random_heights", "inhomogeneous"):
+        span = L if init == "random_heights" else 0.5 * L
+        x[:, 0] = (span / n_flowing) * np.arange(n_flowing)
         y0 = (base if base is not None else 0.0) + (0.0 if base is not None else r + gap)
         _place_heights(rng, x, r, y0, alpha, L)
     elif init == "lattice":
@@ -316,7 +319,9 @@ def slope(
         top = slice((rows - 1) * per_row, rows * per_row)
         x[top, 1] += alpha * rng.random(per_row)
     else:
-        raise ParameterError(f"init = {init!r} is invalid: allowed values are 'random_heights', 'lattice'")
+        raise ParameterError(
+            f"init = {init!r} is invalid: allowed values are 'random_heights', 'lattice', 'inhomogeneous'"
+        )
     scene = Scene(
         L=float(L),
         x=x,

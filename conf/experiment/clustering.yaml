@@ -10,7 +10,7 @@ experiment:
   name: clustering
   description: 1000 disks on a bumpy slope of length 1002 (rho = 1) at sin theta = 0.45, to t = 5000
   thesis: section 6.3, figures 6.4-6.5
-  analysis: generic
+  analysis: clustering
 
 run:
   dt: 1.0e-4

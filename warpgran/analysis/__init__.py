@@ -8,6 +8,8 @@ metrics (merged into metrics.json and the store's ``metrics`` attribute).
 - ``stiffness_metrics``: generic + the chapter 4 metrics (E, N_c, N_w, t_c, t_w, multi_c,
   multi_w, t_multi, each with _err) over t >= run.t_avg_start.
 - ``binary_collision``: measured e_n and contact duration against eqs. 3.18-3.19.
+- ``uniform_flow_onset``, ``phase_point``, ``phase_diagram``, ``clustering``: chapter 6, see
+  :mod:`warpgran.analysis.chapter6`.
 """
 
 from __future__ import annotations
@@ -95,7 +97,17 @@ def binary_collision(run_dir, store_path, cfg, mat) -> dict:
             "tau_c_measured": tau_meas, "tau_c_eq_3_18": mat.tau_c, "dt": float(ds.attrs["dt"])}
 
 
-ANALYSES = {"generic": generic, "stiffness_metrics": stiffness_metrics, "binary_collision": binary_collision}
+from . import chapter6  # noqa: E402
+
+ANALYSES = {
+    "generic": generic,
+    "stiffness_metrics": stiffness_metrics,
+    "binary_collision": binary_collision,
+    "uniform_flow_onset": chapter6.uniform_flow_onset,
+    "phase_point": chapter6.phase_point,
+    "phase_diagram": chapter6.phase_diagram,
+    "clustering": chapter6.clustering,
+}
 
 
 def run_analysis(name: str, run_dir: str, store_path: str, cfg, mat) -> dict:

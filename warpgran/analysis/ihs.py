@@ -52,6 +52,7 @@ __all__ = [
     "ihs_impulse",
     "ihs_collision",
     "post_collision_relative_velocity",
+    "dem_sliding_friction_factor",
     "dem_binary_collisions",
     "collision_angle_scan",
     "plot_collision_angle_scan",
@@ -188,6 +189,25 @@ def post_collision_relative_velocity(psi, e_n, beta, mu, v=1.0, M=0.5, M_prime=N
 
 
 # ----------------------------------------------------------------------------- DEM comparison
+def dem_sliding_friction_factor(e_n: float, n: int = 200001) -> float:
+    """int |F_n| dt / int F_n dt over a DEM normal contact (eq. 3.17) with restitution e_n.
+
+    The DEM normal force (3.5) turns attractive near the end of a contact (the dashpot outlasts
+    the spring), and the Coulomb cap (3.6) is mu |F_n|, so a contact that slides throughout gets
+    a tangential impulse mu int |F_n| dt, larger than the IHS mu J_n (3.10) by this factor
+    (1.0214 for e_n = 0.7). It depends on e_n only (the linear contact is self-similar in
+    t / tau_c), so in the sliding regime the DEM converges, as k_n -> infinity, to the IHS rule
+    with mu_eff = mu * factor, not mu. With x = -ln(e_n)/pi and time in units of
+    1/sqrt(2 k_n - eta_n^2): F_n / 2M ~ exp(-x s) [(1 - x^2)/2 sin s + x cos s], 0 <= s <= pi.
+    """
+    if not 0.0 < e_n <= 1.0:
+        raise ValueError(f"e_n = {e_n} is invalid: allowed range is 0 < e_n <= 1")
+    x = -math.log(e_n) / math.pi
+    s = np.linspace(0.0, math.pi, n)
+    f = np.exp(-x * s) * (0.5 * (1.0 - x * x) * np.sin(s) + x * np.cos(s))
+    return float(np.trapezoid(np.abs(f), s) / np.trapezoid(f, s))
+
+
 def dem_binary_collisions(k_n, angles, e_n=0.7, beta=0.7, mu=0.5, spin=(0.0, 0.0), v_rel=1.0,
                           gap=None, integrator="gear3", dt_fraction=100.0, sliding="literal"):
     """Soft-disk (DEM) binary collisions at impact angles ``angles`` (radians) and stiffness k_n.
@@ -230,6 +250,13 @@ def dem_binary_collisions(k_n, angles, e_n=0.7, beta=0.7, mu=0.5, spin=(0.0, 0.0
     }
 
 
+def _state_error(d: dict, ref) -> np.ndarray:
+    """max over (c0, c1, w0/2, w1/2) of |DEM - ref| per collision (unit diameters)."""
+    return np.max(np.stack([
+        np.abs(d["c0"] - ref[0]).max(axis=1), np.abs(d["c1"] - ref[1]).max(axis=1),
+        0.5 * np.abs(d["w0"] - ref[2]), 0.5 * np.abs(d["w1"] - ref[3])]), axis=0)
+
+
 def collision_angle_scan(k_n_list=(5e4, 5e5, 5e6), angles=None, e_n=0.7, beta=0.7, mu=0.5, spin=(0.0, 0.0),
                          v_rel=1.0, **kw):
     """Post-collision normal and tangential relative velocities vs the impact angle, DEM at each
@@ -243,14 +270,19 @@ def collision_angle_scan(k_n_list=(5e4, 5e5, 5e6), angles=None, e_n=0.7, beta=0.
 
     Returns a dict: ``angles``, ``k_n``, ``vn_pre``, ``vt_pre``, ``vn_ihs``, ``vt_ihs``, ``sliding_ihs``,
     ``gamma_0``, and ``vn_dem``, ``vt_dem``, ``err`` of shape (len(k_n_list), n_angles).
+    The same with the DEM's effective sliding friction mu_eff = mu * :func:`dem_sliding_friction_factor`
+    (the hard-sphere limit of the DEM in the sliding regime): ``vn_ihs_eff``, ``vt_ihs_eff``,
+    ``err_eff``, ``mu_eff``.
     """
     if angles is None:
         angles = np.radians(np.linspace(0.0, 85.0, 35))
     angles = np.asarray(angles, float)
     out = {"angles": angles, "k_n": np.asarray(k_n_list, float), "e_n": e_n, "beta": beta, "mu": mu,
            "spin": tuple(spin), "v_rel": v_rel}
-    vn_d, vt_d, err = [], [], []
-    ref = None
+    mu_eff = mu * dem_sliding_friction_factor(e_n)
+    out["mu_eff"] = mu_eff
+    vn_d, vt_d, err, err_eff = [], [], [], []
+    ref = ref_eff = None
     for k in k_n_list:
         d = dem_binary_collisions(k, angles, e_n, beta, mu, spin=spin, v_rel=v_rel, **kw)
         if ref is None:
@@ -260,6 +292,8 @@ def collision_angle_scan(k_n_list=(5e4, 5e5, 5e6), angles=None, e_n=0.7, beta=0.
             vn_i, vt_i = contact_velocity(c0i, c1i, w0i, w1i, n)
             _, _, _, sl = ihs_impulse(d["c0_pre"], d["c1_pre"], d["w0_pre"], d["w1_pre"], n, e_n, beta, mu)
             ref = (c0i, c1i, w0i, w1i)
+            ref_eff = ihs_collision(d["c0_pre"], d["c1_pre"], d["w0_pre"], d["w1_pre"], n, e_n, beta, mu_eff)
+            out["vn_ihs_eff"], out["vt_ihs_eff"] = (v / v_rel for v in contact_velocity(*ref_eff, n))
             out.update(vn_pre=vn0 / v_rel, vt_pre=vt0 / v_rel, vn_ihs=vn_i / v_rel, vt_ihs=vt_i / v_rel,
                        sliding_ihs=sl, gamma_0=float(gamma_0(e_n, beta, mu)))
         if np.any(d["in_contact"]) or np.any(d["begun"] != 1):
@@ -267,11 +301,9 @@ def collision_angle_scan(k_n_list=(5e4, 5e5, 5e6), angles=None, e_n=0.7, beta=0.
         vn, vt = contact_velocity(d["c0"], d["c1"], d["w0"], d["w1"], n)
         vn_d.append(vn / v_rel)
         vt_d.append(vt / v_rel)
-        e = np.max(np.stack([
-            np.abs(d["c0"] - ref[0]).max(axis=1), np.abs(d["c1"] - ref[1]).max(axis=1),
-            0.5 * np.abs(d["w0"] - ref[2]), 0.5 * np.abs(d["w1"] - ref[3])]), axis=0) / v_rel
-        err.append(e)
-    out.update(vn_dem=np.array(vn_d), vt_dem=np.array(vt_d), err=np.array(err))
+        err.append(_state_error(d, ref) / v_rel)
+        err_eff.append(_state_error(d, ref_eff) / v_rel)
+    out.update(vn_dem=np.array(vn_d), vt_dem=np.array(vt_d), err=np.array(err), err_eff=np.array(err_eff))
     return out
 
 
@@ -292,14 +324,17 @@ def plot_collision_angle_scan(scan: dict, path: str | None = None):
         ax.plot(deg, scan[key + "_pre"], ":", color="0.5", label="before")
         for k, y in zip(scan["k_n"], scan[key + "_dem"]):
             ax.plot(deg, y, "o", ms=3.5, mfc="none", label=f"DEM $k_n$={k:.3g}")
-        ax.plot(deg, scan[key + "_ihs"], "k-", lw=1.2, label="IHS (3.9-3.15)")
+        ax.plot(deg, scan[key + "_ihs"], "k-", lw=1.2, label=f"IHS (3.9-3.15), mu={scan['mu']:.3g}")
+        ax.plot(deg, scan[key + "_ihs_eff"], "k--", lw=0.8, label=f"IHS, mu_eff={scan['mu_eff']:.4g}")
         ax.axvline(psi0, color="0.7", lw=0.8)
         ax.set_xlabel("impact angle $\\psi$ [deg] (angle between $-n$ and $v_{ij}$)")
         ax.set_ylabel(lab)
     axes[0].text(psi0, axes[0].get_ylim()[1], r" $\pi-\gamma_0$", va="top", fontsize=8)
     axes[0].legend(frameon=False, fontsize=7)
-    for k, e in zip(scan["k_n"], scan["err"]):
-        axes[2].semilogy(deg, np.maximum(e, 1e-12), "-o", ms=3, label=f"$k_n$={k:.3g}")
+    for i, (k, e) in enumerate(zip(scan["k_n"], scan["err"])):
+        line, = axes[2].semilogy(deg, np.maximum(e, 1e-12), "-o", ms=3, label=f"$k_n$={k:.3g} vs IHS mu")
+        axes[2].semilogy(deg, np.maximum(scan["err_eff"][i], 1e-12), "--", color=line.get_color(), lw=0.8,
+                         label="  vs IHS mu_eff" if i == 0 else None)
     axes[2].axvline(psi0, color="0.7", lw=0.8)
     axes[2].set_xlabel("impact angle $\\psi$ [deg]")
     axes[2].set_ylabel("max |DEM - IHS| / v (centre and rim velocities)")

@@ -1,0 +1,106 @@
+"""Chapter 6: the classification rule, the order parameter, and ci-scale experiment runs."""
+
+import json
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from warpgran import registry
+from warpgran.analysis.chapter6 import classify_phase, majority, onset_time, order_parameter
+from warpgran.run import simulate
+
+
+def test_classifier_on_synthetic_traces():
+    t = np.linspace(0, 20000, 2001)
+    rng = np.random.default_rng(0)
+    grow = 0.05 * t + rng.normal(0, 1, t.size) ** 2  # passes 500 at t = 10000
+    b, td = classify_phase(t, grow)
+    assert b == "accelerated" and 9000 < td < 11000
+    decay = 5.0 * np.exp(-t / 50.0)  # below 1e-6 at t = 50 ln(5e6) = 771
+    b, td = classify_phase(t, decay)
+    assert b == "stopped" and td == pytest.approx(780, abs=20)
+    steady = 5.0 + rng.normal(0, 1, t.size)
+    assert classify_phase(t, steady) == ("uniform", 20000.0)
+    # the decision uses only t <= 20000, and the earlier of the two events
+    assert classify_phase(np.r_[t, 25000.0], np.r_[steady, 1e4])[0] == "uniform"
+    assert majority(["uniform"] * 6 + ["stopped"] * 4) == "uniform"
+    assert majority(["uniform"] * 5 + ["stopped"] * 5) == "mixed"
+
+
+def test_order_parameter_limits():
+    rng = np.random.default_rng(1)
+    L, n, bins = 1002.0, 1000, 100
+    uniform = np.histogram(rng.uniform(0, L, n), bins=bins, range=(0, L))[0]
+    assert order_parameter(uniform) < 0.15  # ~ 1/sqrt(N) fluctuations only
+    cluster = np.histogram(rng.uniform(500, 505, n), bins=bins, range=(0, L))[0]  # one packed cluster
+    assert order_parameter(cluster) > 0.95
+    lattice = np.full(bins, 10.0)
+    assert order_parameter(lattice) < 1e-12
+    t = np.arange(100.0)
+    a = np.where(t < 60, 0.03, 0.8)
+    assert onset_time(t, a)[0] == 60.0
+
+
+@pytest.fixture(scope="module")
+def onset_run(tmp_path_factory):
+    d = tmp_path_factory.mktemp("c6") / "onset"
+    simulate(registry.compose("uniform_flow_onset", ["scale=ci", "output.progress=none"]), str(d))
+    return d
+
+
+def test_low_density_grows_faster(onset_run):
+    """Figure 6.2 at ci scale (t = 150): rho = 0.5 gains energy faster than rho = 1.0."""
+    ds = xr.open_zarr(onset_run / "run.zarr", consolidated=False)
+    rho = [r["rho"] for r in ds.attrs["replicas"]]
+    assert rho == [0.5, 0.6, 0.65, 1.0]
+    e = ds["energy"].values
+    n = e.shape[0]
+    late = e[2 * n // 3:].mean(axis=0)
+    early = e[n // 6:n // 3].mean(axis=0)
+    assert late[0] > 2.0 * late[3]
+    assert late[0] - early[0] > late[3] - early[3]
+    m = json.load(open(onset_run / "metrics.json"))
+    assert m["rho"] == rho and (onset_run / "energy_vs_density.png").stat().st_size > 1000
+
+
+def test_phase_point_stops_early_when_decided(tmp_path):
+    cfg = registry.compose("phase_point", ["scale=ci", "scenario.sin_theta=0.05", "run.stop_when=phase_decided",
+                                           "run.t_end=300", "output.progress=none"])
+    m = simulate(cfg, str(tmp_path / "stop"))
+    assert m["behaviour"] == "stopped" and m["stopped_early_at"] < 100
+    cfg = registry.compose("phase_point", ["scale=ci", "scenario.sin_theta=0.45", "scenario.rho=0.1",
+                                           "run.stop_when=phase_decided", "run.t_end=400",
+                                           "experiment.params.e_accelerated=20", "output.progress=none"])
+    m = simulate(cfg, str(tmp_path / "acc"))
+    assert m["behaviour"] == "accelerated"  # two disks on L = 20: regime C, nothing to stop them
+
+
+def test_phase_diagram_batch(tmp_path):
+    d = tmp_path / "pd"
+    m = simulate(registry.compose("phase_diagram", ["scale=ci", "output.progress=none"]), str(d))
+    pts = m["points"]
+    assert len(pts) == 4 and all(p["trials"] == 2 for p in pts)
+    for p in pts:
+        assert p["accelerated"] + p["uniform"] + p["stopped"] == pytest.approx(1.0)
+    ds = xr.open_zarr(d / "run.zarr", consolidated=False)
+    assert ds.sizes["replica"] == 8 and len(ds.attrs["replicas"]) == 8
+    assert (d / "phase_diagram.png").exists() and (d / "phase_diagram.csv").read_text().count("\n") == 5
+
+
+def test_clustering_ci_writes_its_figures(tmp_path):
+    d = tmp_path / "cl"
+    m = simulate(registry.compose("clustering", ["scale=ci", "output.progress=none"]), str(d))
+    assert 0 <= m["order_parameter_final"] < 0.3  # uniform at t = 5
+    for fig in ("energy.png", "spacetime.png", "snapshot.png", "order_parameter.png", "snapshots.png"):
+        assert (d / fig).stat().st_size > 1000
+
+
+@pytest.mark.parametrize("variant,n,L", [("c", 1000, 501.0), ("e", 501, 501.0)])
+def test_clustering_variants_compose(variant, n, L):
+    from warpgran.config import apply_scale, build
+
+    sc, _, _ = build(apply_scale(registry.compose("clustering_variants", [f"variant={variant}", "scale=ci"])))
+    assert sc.n == n and sc.L == pytest.approx(L)
+    if variant == "e":
+        assert sc.x[:, 0].max() < 0.5 * L  # the inhomogeneous start

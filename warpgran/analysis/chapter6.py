@@ -1,0 +1,222 @@
+"""Chapter 6 analyses: the phase diagram's classification (section 6.2), the uniform-flow
+onset (figure 6.2), the clustering order parameter and its onset time (section 6.3).
+
+Classification rule (section 6.2): a system is *accelerated* if E-bar(t) exceeds 500 by
+t = 20000, *stopped* if E-bar reaches zero, *uniform* flow otherwise. "Reaches zero" is
+E-bar < ``e_stopped`` = 1e-6 here (resting disks on the bumpy floor lose their energy
+exponentially; 1e-6 is far below any flowing state, E = O(1) to O(10)). A point of the diagram
+takes the behaviour of more than half of its trials, else "mixed".
+
+Order parameter: A(t) = max_{k >= 1} |rho_k| / rho_0, the amplitude of the largest Fourier
+mode of the density binned along the slope relative to the mean. It is ~ 1/sqrt(N) for
+disks placed uniformly at random and 1 for all disks in one bin (a single packed cluster).
+The onset time is the first time A(t) stays above ``threshold`` (default: 3 times its median
+over the first ``baseline`` fraction of the run, at least 0.3) for ``hold`` consecutive rows.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+PHASE_DEFAULTS = {"e_accelerated": 500.0, "e_stopped": 1e-6, "t_decide": 20000.0}
+BEHAVIOURS = ("accelerated", "uniform", "stopped")
+
+
+def classify_phase(time, energy, e_accelerated=500.0, e_stopped=1e-6, t_decide=20000.0):
+    """(behaviour, decision time) of one E-bar(t) series by the section 6.2 rule.
+
+    The decision time is when E first exceeded ``e_accelerated`` or fell below ``e_stopped``;
+    for uniform flow it is the last time looked at (min(t_end, t_decide))."""
+    time = np.asarray(time, float)
+    energy = np.asarray(energy, float)
+    sel = time <= t_decide + 1e-9
+    t, e = time[sel], energy[sel]
+    acc = np.flatnonzero(e > e_accelerated)
+    stop = np.flatnonzero((e < e_stopped) & (t > 0))
+    first_acc = acc[0] if acc.size else None
+    first_stop = stop[0] if stop.size else None
+    if first_acc is not None and (first_stop is None or first_acc <= first_stop):
+        return "accelerated", float(t[first_acc])
+    if first_stop is not None:
+        return "stopped", float(t[first_stop])
+    return "uniform", float(t[-1])
+
+
+def majority(labels) -> str:
+    """The behaviour of more than half of the trials, else "mixed" (figure 6.3's rule)."""
+    labels = list(labels)
+    for b in BEHAVIOURS:
+        if sum(1 for x in labels if x == b) > 0.5 * len(labels):
+            return b
+    return "mixed"
+
+
+def order_parameter(density) -> np.ndarray:
+    """A = max_{k>=1} |rho_k| / rho_0 over the last axis (bins along x); any leading axes."""
+    rho = np.asarray(density, float)
+    f = np.abs(np.fft.rfft(rho, axis=-1))
+    return f[..., 1:].max(axis=-1) / np.maximum(f[..., 0], 1e-300)
+
+
+def onset_time(time, a, threshold=None, baseline=0.2, hold=5):
+    """First time the order parameter stays above threshold for ``hold`` rows (None if never)."""
+    time, a = np.asarray(time, float), np.asarray(a, float)
+    if threshold is None:
+        n0 = max(3, int(baseline * a.size))
+        threshold = max(0.3, 3.0 * float(np.median(a[1:n0])) if n0 > 1 else 0.3)
+    above = a > threshold
+    run = 0
+    for i, flag in enumerate(above):
+        run = run + 1 if flag else 0
+        if run >= hold:
+            return float(time[i - hold + 1]), float(threshold)
+    return None, float(threshold)
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def uniform_flow_onset(run_dir, store_path, cfg, mat) -> dict:
+    """Figure 6.2: E-bar(t) on a log axis for each density; metrics per density."""
+    import os
+
+    import xarray as xr
+
+    plt = _plt()
+    ds = xr.open_zarr(store_path, consolidated=False)
+    reps = ds.attrs["replicas"]
+    t = ds["time"].values
+    e = ds["energy"].values
+    fig, ax = plt.subplots(figsize=(6, 4))
+    out = {"rho": [], "E_final": [], "growth_last_half": []}
+    half = np.searchsorted(t, 0.5 * t[-1])
+    late = t > 0.02 * t[-1]  # skip the fall from rest, which would dominate the log axis
+    for r, row in enumerate(reps):
+        ax.plot(t[late], e[late, r], lw=1, label=f"rho = {row['rho']:.2f}")
+        out["rho"].append(row["rho"])
+        out["E_final"].append(float(e[-1, r]))
+        out["growth_last_half"].append(float(np.mean(e[-5:, r]) / max(np.mean(e[half:half + 5, r]), 1e-300)))
+    ax.set_yscale("log")
+    ax.set_xlabel("t")
+    ax.set_ylabel(r"$\bar E(t)$")
+    ax.legend(frameon=False)
+    ax.set_title("figure 6.2: L = %.4g, sin theta = %.2f" % (ds.attrs["L"], reps[0]["sin_theta"]))
+    fig.tight_layout()
+    fig.savefig(os.path.join(run_dir, "energy_vs_density.png"), dpi=120)
+    plt.close(fig)
+    return out
+
+
+def _classify_all(ds, params):
+    reps = ds.attrs["replicas"]
+    t = ds["time"].values
+    e = ds["energy"].values
+    p = {**PHASE_DEFAULTS, **params}
+    res = [classify_phase(t, e[:, r], p["e_accelerated"], p["e_stopped"], p["t_decide"]) for r in range(len(reps))]
+    return reps, res
+
+
+def phase_point(run_dir, store_path, cfg, mat) -> dict:
+    import xarray as xr
+
+    ds = xr.open_zarr(store_path, consolidated=False)
+    reps, res = _classify_all(ds, dict(cfg.experiment.get("params") or {}))
+    labels = [b for b, _ in res]
+    return {"behaviour": majority(labels), "t_decision": float(np.mean([t for _, t in res])),
+            "behaviours": labels, "sin_theta": reps[0]["sin_theta"], "rho": reps[0]["rho"],
+            "stopped_early_at": ds.attrs.get("stopped_early_at")}
+
+
+def phase_diagram(run_dir, store_path, cfg, mat) -> dict:
+    """Figure 6.3: each trial classified; a point labelled by the majority of its trials."""
+    import os
+
+    import xarray as xr
+
+    plt = _plt()
+    ds = xr.open_zarr(store_path, consolidated=False)
+    reps, res = _classify_all(ds, dict(cfg.experiment.get("params") or {}))
+    points = {}
+    for row, (b, _) in zip(reps, res):
+        points.setdefault((row["sin_theta"], row["rho"]), []).append(b)
+    table = []
+    for (st, rho), labels in sorted(points.items()):
+        frac = {b: labels.count(b) / len(labels) for b in BEHAVIOURS}
+        table.append({"sin_theta": st, "rho": rho, "behaviour": majority(labels), "trials": len(labels), **frac})
+    style = {"accelerated": dict(marker="s", mfc="none", mec="k"), "uniform": dict(marker="s", mfc="k", mec="k"),
+             "stopped": dict(marker="+", color="k"), "mixed": dict(marker="x", color="0.5")}
+    fig, ax = plt.subplots(figsize=(5.5, 4.5))
+    for b, st in style.items():
+        pts = [(p["sin_theta"], p["rho"]) for p in table if p["behaviour"] == b]
+        if pts:
+            xs, ys = zip(*pts)
+            ax.plot(xs, ys, ls="none", ms=8, label=b, **st)
+    ax.set_xlabel(r"$\sin\theta$")
+    ax.set_ylabel(r"$\bar\rho = N/L$")
+    ax.legend(frameon=False, loc="best")
+    ax.set_title("figure 6.3 (L = %.4g)" % ds.attrs["L"])
+    fig.tight_layout()
+    fig.savefig(os.path.join(run_dir, "phase_diagram.png"), dpi=120)
+    plt.close(fig)
+    with open(os.path.join(run_dir, "phase_diagram.csv"), "w") as fh:
+        fh.write("sin_theta,rho,behaviour,trials,accelerated,uniform,stopped\n")
+        for p in table:
+            fh.write(f"{p['sin_theta']},{p['rho']},{p['behaviour']},{p['trials']},{p['accelerated']:.3f},"
+                     f"{p['uniform']:.3f},{p['stopped']:.3f}\n")
+    return {"points": table, "stopped_early_at": ds.attrs.get("stopped_early_at")}
+
+
+def clustering(run_dir, store_path, cfg, mat) -> dict:
+    """Figures 6.4-6.5: the generic figures, snapshots with the local density below, and the
+    order parameter A(t) with the onset time it implies."""
+    import os
+
+    import xarray as xr
+
+    from . import generic
+    from ..render import draw_snapshot
+
+    plt = _plt()
+    out = generic(run_dir, store_path, cfg, mat)
+    ds = xr.open_zarr(store_path, consolidated=False)
+    t = ds["time"].values
+    a = order_parameter(ds["density"].values[:, 0, :])
+    t_on, thr = onset_time(t, a)
+    fig, ax = plt.subplots(figsize=(6, 3))
+    ax.plot(t, a, lw=1)
+    ax.axhline(thr, color="0.5", ls=":", lw=1)
+    if t_on is not None:
+        ax.axvline(t_on, color="r", lw=1, label=f"onset t = {t_on:.4g}")
+        ax.legend(frameon=False)
+    ax.set_xlabel("t")
+    ax.set_ylabel(r"$A(t) = \max_k |\rho_k| / \rho_0$")
+    fig.tight_layout()
+    fig.savefig(os.path.join(run_dir, "order_parameter.png"), dpi=120)
+    plt.close(fig)
+    # snapshots at the thesis' times (t = 0, 1500, 5000), scaled to this run's length
+    snap_t = ds["snap_time"].values
+    wanted = [0.0, 0.3 * t[-1], t[-1]]
+    idx = [int(np.argmin(np.abs(snap_t - w))) for w in wanted]
+    fig, axes = plt.subplots(2 * len(idx), 1, figsize=(10, 2.2 * len(idx)),
+                             gridspec_kw={"height_ratios": [1.4, 0.6] * len(idx)})
+    xb = ds["xbin"].values
+    for k, s in enumerate(idx):
+        enlarge = 10.0 if ds.attrs["L"] > 200 else 1.0
+        draw_snapshot(ds, snap=s, ax=axes[2 * k], enlarge=enlarge, colorbar=False)
+        row = int(np.argmin(np.abs(t - snap_t[s])))
+        axes[2 * k + 1].plot(xb, ds["density"].values[row, 0], lw=1, color="k")
+        axes[2 * k + 1].set_xlim(0, ds.attrs["L"])
+        axes[2 * k + 1].set_ylabel("density")
+    axes[-1].set_xlabel("x")
+    fig.tight_layout()
+    fig.savefig(os.path.join(run_dir, "snapshots.png"), dpi=110)
+    plt.close(fig)
+    out.update({"order_parameter_final": float(a[-1]), "order_parameter_max": float(a.max()),
+                "onset_time": t_on, "onset_threshold": thr})
+    return out
