@@ -26,6 +26,19 @@ register_configs()
 log = logging.getLogger("warpgran")
 
 
+def _gpus() -> int:
+    from .devices import gpu_count
+
+    return max(1, gpu_count())
+
+
+from omegaconf import OmegaConf  # noqa: E402
+
+if not OmegaConf.has_resolver("warpgran_gpus"):
+    OmegaConf.register_new_resolver("warpgran_gpus", _gpus)  # hydra.launcher.n_jobs='${warpgran_gpus:}'
+
+
+
 def _remove_empty_run_dir(run_dir: str) -> None:
     """Bad input: leave no half-made run directory (only Hydra's own files are in it)."""
     ours = {"run.zarr", "checkpoint.npz", "metrics.json"}

@@ -107,6 +107,23 @@ def _save_checkpoint(run_dir: str, sim: Simulation, store: RunStore, extra: dict
 
 
 def simulate(cfg, run_dir: str, stop_after_rows: int | None = None) -> dict:
+    """Run ``cfg`` into ``run_dir`` (see :func:`_simulate`), holding a GPU slot for
+    ``run.device=cuda:auto`` (:mod:`warpgran.devices`)."""
+    from omegaconf import OmegaConf
+
+    from .devices import resolve_device
+
+    spec = cfg.get("run", {}).get("device", "cpu") if not cfg.get("resume") else "cpu"
+    if spec != "cuda:auto":
+        return _simulate(cfg, run_dir, stop_after_rows)
+    with resolve_device(spec) as dev:
+        cfg = cfg.copy()
+        OmegaConf.update(cfg, "run.device", dev)
+        log.info("holding %s for this job", dev)
+        return _simulate(cfg, run_dir, stop_after_rows)
+
+
+def _simulate(cfg, run_dir: str, stop_after_rows: int | None = None) -> dict:
     """Run the composed config ``cfg`` into ``run_dir``; returns the metrics.
 
     Raises ParameterError (bad input, before any kernel runs), SimulationError (the run blew up:

@@ -127,7 +127,7 @@ def _sum_power_series(coef, ratio_bound, x, tol):
     """
     n = coef.size
     k = np.arange(n)
-    with np.errstate(over="ignore", invalid="ignore", under="ignore"):
+    with np.errstate(over="ignore", invalid="ignore", under="ignore", divide="ignore"):
         terms = coef[None, :] * x[:, None] ** k[None, :]
         absT = np.abs(terms)
         S = np.cumsum(terms, axis=1)
@@ -240,22 +240,72 @@ def omega_basis(Y, alpha0: float, beta0: float, eps: float, *, tol: float = DEFA
     return out
 
 
-def solve_AB(alpha0: float, beta0: float, eps: float, w0: float, dw0: float, **kw) -> tuple:
-    """A, B of (5.22) such that omega~(0) = w0 and d omega~/dY (0) = dw0."""
-    b = omega_basis(np.zeros(1), alpha0, beta0, eps, **kw)
+def _basis_rel_err(tol: float) -> float:
+    """Relative error assumed for each basis value (the series' acceptance level)."""
+    return max(tol, 8 * _EPS_MACH)
+
+
+def _solve_AB_full(alpha0, beta0, eps, w0, dw0, tol, max_terms):
+    """A, B and their error bounds (dA, dB) from first-order perturbation of the 2x2 system
+    with basis values of relative error ``_basis_rel_err(tol)``."""
+    b = omega_basis(np.zeros(1), alpha0, beta0, eps, tol=tol, max_terms=max_terms, strict=False)
     M = np.array([[b["1"][0], b["2"][0]], [b["d1"][0], b["d2"][0]]])
     rhs = np.array([w0 - b["p"][0], dw0 - b["dp"][0]])
-    if not np.all(np.isfinite(M)):
-        return float("nan"), float("nan")
-    A, B = np.linalg.solve(M, rhs)
-    return float(A), float(B)
+    if not np.all(np.isfinite(M)) or not np.all(np.isfinite(rhs)):
+        return (float("nan"),) * 4
+    x = np.linalg.solve(M, rhs)
+    d = _basis_rel_err(tol)
+    e = d * (np.abs(M) @ np.abs(x) + np.abs(np.array([b["p"][0], b["dp"][0]]))) + _EPS_MACH * np.abs(rhs)
+    dx = np.abs(np.linalg.inv(M)) @ e
+    return float(x[0]), float(x[1]), float(dx[0]), float(dx[1])
 
 
-def omega_tilde_series(Y, alpha0: float, beta0: float, eps: float, w0: float, dw0: float, **kw) -> tuple:
-    """(omega~(Y), d omega~/dY) from the series (5.22)-(5.26) with omega~(0) = w0, omega~'(0) = dw0."""
-    A, B = solve_AB(alpha0, beta0, eps, w0, dw0, **kw)
-    b = omega_basis(Y, alpha0, beta0, eps, **kw)
-    return A * b["1"] + B * b["2"] + b["p"], A * b["d1"] + B * b["d2"] + b["dp"]
+def solve_AB(alpha0: float, beta0: float, eps: float, w0: float, dw0: float, *, tol: float = DEFAULT_TOL,
+             max_terms: int = MAX_TERMS) -> tuple:
+    """A, B of (5.22) such that omega~(0) = w0 and d omega~/dY (0) = dw0.
+
+    (The Wronskian omega~_1 omega~_2' - omega~_2 omega~_1' is exactly -1, its Y -> infinity limit,
+    so when omega~_1(0), omega~_2(0) are large the system is ill-conditioned: see
+    :func:`omega_tilde_series` for how that is detected.)"""
+    A, B, _, _ = _solve_AB_full(alpha0, beta0, eps, w0, dw0, tol, max_terms)
+    return A, B
+
+
+def omega_tilde_series(Y, alpha0: float, beta0: float, eps: float, w0: float, dw0: float, *,
+                       tol: float = DEFAULT_TOL, solution_tol: float = 1e-8, max_terms: int = MAX_TERMS,
+                       strict: bool = False, return_error: bool = False) -> tuple:
+    """(omega~(Y), d omega~/dY) from the series (5.22)-(5.26) with omega~(0) = w0, omega~'(0) = dw0.
+
+    Each basis sum is accurate to ``tol`` (relative to max(1, |value|)); the combination
+    A omega~_1 + B omega~_2 + omega~_p can lose digits by cancellation (large homogeneous
+    solutions at Y = 0: large alpha_0 / (beta_0 eps^2)). A first-order error bound is propagated
+    through the 2x2 solve for A, B and the sum; where it exceeds ``solution_tol`` * max(1, |value|)
+    the value is NaN with a SeriesConvergenceWarning (SeriesConvergenceError if strict).
+    With ``return_error`` the bounds (err_w, err_dw) are returned as well.
+    """
+    A, B, dA, dB = _solve_AB_full(alpha0, beta0, eps, w0, dw0, tol, max_terms)
+    b = omega_basis(Y, alpha0, beta0, eps, tol=tol, max_terms=max_terms, strict=strict)
+    w = A * b["1"] + B * b["2"] + b["p"]
+    dw = A * b["d1"] + B * b["d2"] + b["dp"]
+    d = _basis_rel_err(tol)
+    with np.errstate(invalid="ignore", over="ignore"):
+        ew = dA * np.abs(b["1"]) + dB * np.abs(b["2"]) + d * (np.abs(A * b["1"]) + np.abs(B * b["2"]) + np.abs(b["p"]))
+        ed = dA * np.abs(b["d1"]) + dB * np.abs(b["d2"]) + d * (np.abs(A * b["d1"]) + np.abs(B * b["d2"])
+                                                                + np.abs(b["dp"]))
+        bad = b["ok"] & ~((ew <= solution_tol * np.maximum(1.0, np.abs(w)))
+                          & (ed <= solution_tol * np.maximum(1.0, np.abs(dw))))
+    if np.any(bad):
+        msg = (f"micropolar series (5.22): the combination A w1 + B w2 + w_p is ill-conditioned (error bound "
+               f"above solution_tol = {solution_tol:g} at {int(np.sum(bad))} points; A = {A:.3g}, B = {B:.3g}, "
+               f"alpha_0 = {alpha0}, beta_0 eps^2 = {beta0 * eps**2:.3g}); values set to NaN")
+        if strict:
+            raise SeriesConvergenceError(msg)
+        warnings.warn(msg, SeriesConvergenceWarning, stacklevel=2)
+        w = np.where(bad, np.nan, w)
+        dw = np.where(bad, np.nan, dw)
+    if return_error:
+        return w, dw, ew, ed
+    return w, dw
 
 
 def _rhs_5_21(Y, w, alpha0, K):
@@ -333,6 +383,7 @@ class MicropolarModel:
     mass: float = 1.0
     n0: float | None = None
     tol: float = DEFAULT_TOL
+    solution_tol: float = 1e-8
 
     @property
     def eps(self) -> float:
@@ -366,17 +417,12 @@ class MicropolarModel:
         """(omega~(0), d omega~/dY (0))."""
         return self.omega0 / self.W, self.domega0 * self.h / self.W
 
-    def _AB(self):
-        w0, dw0 = self.bc_tilde
-        return solve_AB(self.alpha0, self.beta0, self.eps, w0, dw0, tol=self.tol)
-
     def omega_tilde(self, y) -> tuple:
         """(omega~, d omega~/dY, d^2 omega~/dY^2) at y (5.22; the second derivative from 5.21)."""
-        A, B = self._AB()
+        w0, dw0 = self.bc_tilde
         Y = np.asarray(y, float) / self.h
-        b = omega_basis(Y, self.alpha0, self.beta0, self.eps, tol=self.tol)
-        w = A * b["1"] + B * b["2"] + b["p"]
-        dw = A * b["d1"] + B * b["d2"] + b["dp"]
+        w, dw = omega_tilde_series(Y, self.alpha0, self.beta0, self.eps, w0, dw0, tol=self.tol,
+                                   solution_tol=self.solution_tol)
         return w, dw, _rhs_5_21(Y, w, self.alpha0, self.K)
 
     def omega(self, y):
