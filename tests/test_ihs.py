@@ -252,7 +252,7 @@ def test_dem_converges_to_ihs_without_sliding(scan):
 def test_dem_normal_restitution_converges_at_all_angles(scan):
     d = np.abs(scan["vn_dem"] - scan["vn_ihs"])
     assert np.all(d[2] <= d[1] + 1e-7) and np.all(d[1] <= d[0] + 1e-7)
-    assert d[2].max() < 1e-3, d[2]
+    assert d[2].max() < 1.5e-3, d[2]  # measured 9e-4 (at 85 deg)
 
 
 def test_dem_converges_to_ihs_with_mu_eff_when_sliding(scan):

@@ -99,7 +99,13 @@ def binary_collision(run_dir, store_path, cfg, mat) -> dict:
 
 from . import chapter6  # noqa: E402
 
+def none(run_dir, store_path, cfg, mat) -> dict:
+    """No analysis (e.g. on a machine without the plotting stack); analyse the store later."""
+    return {}
+
+
 ANALYSES = {
+    "none": none,
     "generic": generic,
     "stiffness_metrics": stiffness_metrics,
     "binary_collision": binary_collision,

@@ -35,6 +35,21 @@ NumPy (no engine import) so that an event-driven engine can use it.
 The DEM comparison (:func:`dem_binary_collisions`, :func:`collision_angle_scan`) runs the soft-disk
 engine on :func:`warpgran.scene.binary_collision` set-ups for the hard-sphere limit check of
 section 4.1 (k_n -> infinity at fixed e_n, beta by eqs. 4.1, 3.22, 3.23).
+
+What the DEM converges to (gear3, dt = tau_c/100, e_n = beta = 0.7, mu = 0.5, equal unit disks,
+non-spinning, impact angles psi = 0..85 deg; error = max |DEM - IHS| over the centre and rim
+velocities, in units of the relative speed; tests/test_ihs.py):
+
+* no sliding (psi < pi - gamma_0 = 56.3 deg) and the normal part (3.9) at every angle: to the
+  IHS rule, error ~ k_n^(-1/2) (the normal turns and the lever arms shrink during a contact of
+  duration tau_c): largest 1.5e-3, 4.8e-4, 1.6e-4 at k_n = 5e4, 5e5, 5e6.
+* sliding: the linear contact is self-similar in t/tau_c, so the DEM has a k_n-independent limit,
+  which is the IHS rule with mu_eff = mu * :func:`dem_sliding_friction_factor` (1.0214 mu for
+  e_n = 0.7), because the DEM normal force turns attractive at the end of a contact and the
+  Coulomb cap (3.6) is mu |F_n|. Against that rule the error falls to 1.6e-4 - 4.4e-4 at 5e6;
+  against the bare-mu rule it stays ~9e-3 (v_t' off by ~2% of the tangential impulse) at any k_n.
+* within ~1-2 deg above gamma_0 the DEM contact sticks part of the time and slides part of it:
+  the two-branch rule idealises a smooth crossover (error ~3e-3 at every k_n).
 """
 
 from __future__ import annotations
@@ -95,7 +110,8 @@ def contact_velocity(c_i, c_j, w_i, w_j, n, sigma_i=1.0, sigma_j=1.0):
     t = np.stack([-n[..., 1], n[..., 0]], axis=-1)
     dc = c_i - c_j
     v_n = np.sum(n * dc, axis=-1)
-    v_t = np.sum(t * dc, axis=-1) - 0.5 * (np.asarray(sigma_i) * np.asarray(w_i) + np.asarray(sigma_j) * np.asarray(w_j))
+    spin = np.asarray(sigma_i) * np.asarray(w_i) + np.asarray(sigma_j) * np.asarray(w_j)
+    v_t = np.sum(t * dc, axis=-1) - 0.5 * spin
     return v_n, v_t
 
 
@@ -215,13 +231,18 @@ def dem_binary_collisions(k_n, angles, e_n=0.7, beta=0.7, mu=0.5, spin=(0.0, 0.0
     One Simulation holds every angle as an independent replica of
     :func:`warpgran.scene.binary_collision` (disk 0 left moving +x, disk 1 offset by
     b = sin(angle) contact distances in y); material :func:`from_restitution(e_n, beta, k_n, mu)`,
-    dt = tau_c/dt_fraction. The gap (default 0.1037 tau_c v_rel, off the step grid: a contact that starts exactly on a step, overlap 0+, gives a gear3 e_n 0.7% low at k_n = 5e6) is along x, so contact starts after
+    dt = tau_c/dt_fraction. The gap (default 0.1037 tau_c v_rel) is along x, so contact starts after
     gap / v_rel at the IHS contact configuration n = (-cos angle, -sin angle) for i = disk 0,
     j = disk 1. The run covers the gap plus 4 tau_c (the contact lasts ~tau_c) in one ``run`` call.
 
     Returns a dict of arrays over angles: ``c0, c1`` (post velocities, (n_angles, 2)), ``w0, w1``,
     the pre-collision state (``c0_pre`` ...), ``n`` (contact normal), ``begun`` (contacts begun
     per disk; 1 for a clean binary collision) and ``in_contact`` (True if still touching at the end).
+
+    The default gap keeps the contact off the step grid: with dt = tau_c/100 a head-on contact lasts
+    exactly 100 steps, so one that starts on a step (e.g. gap = 0.1 tau_c) also ends within
+    rounding of one, and whether that last step sees the full attractive damping force
+    -2M eta_n v_n decides e_n to 2 eta_n dt = 0.7% (measured: e_n 0.71% low).
     """
     from ..engine import Simulation
     from .. import material as _M

@@ -40,12 +40,25 @@ i.e. Y > log(alpha_0) / 2: for Y >= 0 it needs alpha_0 < 1, and it converges slo
 alpha_0 exp(-2Y) -> 1. Outside (or where the sum cannot reach ``tol``) the value is NaN with a
 :class:`SeriesConvergenceWarning` (or :class:`SeriesConvergenceError` with ``strict=True``).
 
-Tolerance: a sum S is accepted at term k when the bound on the remaining tail,
-|t_k| r / (1 - r) with r the largest ratio |t_{j+1} / t_j| still possible (the suffix maximum of
-|f| nu^2, the observed ratio, and alpha_0 nu^2), is <= tol * max(1, |S|), and the rounding
-estimate 2.2e-16 * sum |t_j| is also <= tol * max(1, |S|) (catastrophic cancellation is
-reported, not returned). Default tol = 1e-12; :func:`omega_tilde_ode` (scipy DOP853, rtol
-1e-12) agrees with the series to ~1e-9 relative (tests/test_micropolar.py asserts 1e-8).
+Tolerances and failure detection (:func:`omega_basis`, :func:`omega_tilde_series`):
+- each of the six sums (omega~_p, omega~_1, the sum part of omega~_2, and the three derivative
+  sums) is carried until the bound on its tail, |t_k| r / (1 - r) with r the largest ratio
+  |t_{j+1} / t_j| still possible (suffix maximum of |f| nu^2, the observed ratio, alpha_0 nu^2),
+  is below eps_mach |S|, or until ``max_terms`` (20000) terms. Its error estimate is that tail
+  bound + 2 eps_mach sum_j |t_j| (truncation + rounding, so cancellation between terms shows);
+  a basis value is accepted when its estimate is <= ``tol`` * max(1, |value|), tol = 1e-12
+  by default. Points with alpha_0 exp(-2Y) >= 1 (outside the radius) and points not accepted
+  (too slow, e.g. alpha_0 = 0.999 at Y = 0, or cancellation) are NaN with a warning.
+- the combination A omega~_1 + B omega~_2 + omega~_p loses digits when the homogeneous
+  solutions are large at Y = 0 (large alpha_0 / (beta_0 eps^2)): the Wronskian of omega~_1,
+  omega~_2 is exactly -1, so fixing O(1) boundary values means cancelling large numbers. A
+  first-order bound (the basis errors at Y = 0 propagated through the 2x2 solve by the
+  propagators [w1, w2](Y) M^-1, plus the errors and rounding at Y) is checked against
+  ``solution_tol`` * max(1, |value|), solution_tol = 1e-8 by default; above it: NaN + warning.
+  The bound tracks the actual error within a factor of a few (tests: series vs ODE).
+- :func:`omega_tilde_ode` solves (5.21) as an initial value problem from Y = 0 with scipy's
+  DOP853 (rtol 1e-12, atol 1e-14); tests/test_micropolar.py asserts series = ODE to 1e-8
+  relative to max(1, |omega~|) (observed ~1e-11, ~1e-9 for the slowest case tested).
 
 Boundary conditions as in the thesis' fit (section 5.3): omega(0) and u(0) are taken from the
 data, omega'(0) is a parameter; A and B of (5.22) follow from omega~(0), omega~'(0), and A_0 of
@@ -60,6 +73,18 @@ Interpretations of the (OCR'd) text:
   U = W h of u (5.20); mu_s is constant (5.9 at constant T).
 - T-bar = m g cos(theta) h with m the disk mass (1 in thesis units); h = 2.24, sin(theta) = 0.45
   gives T-bar = 2.00, as the thesis says.
+- No condition is imposed on omega at the free surface: with omega(0) and omega'(0) both given,
+  B (the coefficient of omega~_2, which grows like -Y) is generally non-zero, so omega(y) may
+  grow linearly far from the base; the thesis notes the deviation "also becomes large in the
+  region far from the boundary". (B = 0, i.e. a vanishing couple stress mu_B omega' at infinity,
+  would instead tie omega'(0) to omega(0); with the thesis' parameters and omega'(0) = 2.9 that
+  gives omega(0) = -2.34.)
+- "take u(0) and omega(0) from the data": by default the layer means interpolated (linearly) at
+  y = 0, i.e. the value of the layer centred on y = 0 when the layers are centred on integers
+  (profiles with offset = -layer_width / 2); the thesis does not say where its layer edges are.
+  Layers with y < y_min (default 0, the thesis' origin) are not fitted.
+- The equations are evaluated at the layer centres; a layer average over a width sigma differs
+  from the centre value by ~ sigma^2 f'' / 24, noticeable where omega varies sharply near the base.
 """
 
 from __future__ import annotations
@@ -119,11 +144,14 @@ def series_coefficients(alpha0: float, beta0: float, eps: float, n_terms: int) -
     return {"a": a, "b": b, "c": c, "K": K}
 
 
-def _sum_power_series(coef, ratio_bound, x, tol):
-    """sum_k coef[k] x^k for x (m,) >= 0 with the module's acceptance test.
+def _sum_power_series(coef, ratio_bound, x):
+    """sum_k coef[k] x^k for x (m,) >= 0, carried to full double precision.
 
-    ``ratio_bound`` (n,) bounds |coef[j+1] / coef[j]| for j >= k (suffix maximum). Returns
-    (value, n_used, status) with status 0 ok, 1 not converged within the terms, 2 rounding.
+    ``ratio_bound`` (n,) bounds |coef[j+1] / coef[j]| for j >= k (suffix maximum; the observed
+    ratio of the last two terms is also used). The sum stops at the first k >= 1 where the tail
+    bound |t_k| r / (1 - r) <= eps_mach |S_k|. Returns (value, n_used, done, err) with ``done``
+    False where that did not happen within the given terms, and ``err`` = tail bound +
+    2 eps_mach sum_j |t_j| (truncation + rounding) at the stopping term.
     """
     n = coef.size
     k = np.arange(n)
@@ -136,17 +164,13 @@ def _sum_power_series(coef, ratio_bound, x, tol):
         obs = np.where(prev > 0, absT / np.where(prev > 0, prev, 1.0), 0.0)
         obs = np.maximum(obs, np.concatenate([np.zeros((x.size, 1)), obs[:, :-1]], axis=1))
         r = np.maximum(ratio_bound[None, :] * x[:, None], obs)
-        scale = np.maximum(1.0, np.abs(S))
         tail = np.where(r < 1, absT * r / (1.0 - r), np.inf)
-        ok = np.isfinite(S) & (tail <= tol * scale) & (k[None, :] >= 1)
-    has = ok.any(axis=1)
-    idx = np.where(has, np.argmax(ok, axis=1), n - 1)
+        stop = np.isfinite(S) & (tail <= _EPS_MACH * np.abs(S)) & (k[None, :] >= 1)
+    done = stop.any(axis=1)
+    idx = np.where(done, np.argmax(stop, axis=1), n - 1)
     rows = np.arange(x.size)
-    val = S[rows, idx]
-    status = np.where(has, 0, 1)
-    rounding = _EPS_MACH * absS[rows, idx] > tol * np.maximum(1.0, np.abs(val))
-    status = np.where(has & rounding, 2, status)
-    return val, idx + 1, status
+    err = tail[rows, idx] + 2 * _EPS_MACH * absS[rows, idx]
+    return S[rows, idx], idx + 1, done, err
 
 
 def omega_basis(Y, alpha0: float, beta0: float, eps: float, *, tol: float = DEFAULT_TOL,
@@ -154,8 +178,10 @@ def omega_basis(Y, alpha0: float, beta0: float, eps: float, *, tol: float = DEFA
     """omega~_p, omega~_1, omega~_2 of (5.23)-(5.25) and their Y-derivatives at Y (array).
 
     d/dY = -nu d/dnu; d omega~_2 / dY = -(theta omega~_1 log nu + omega~_1 + sum 2k c_{2k} nu^{2k}).
-    Returns {"p", "dp", "1", "d1", "2", "d2", "n_terms", "ok"}; values NaN where not converged
-    (warning, or SeriesConvergenceError when strict).
+    Each sum is carried to full precision (at most ``max_terms`` terms) with an error estimate
+    (truncation + rounding); a value is accepted if its estimate is <= tol * max(1, |value|).
+    Returns {"p", "dp", "1", "d1", "2", "d2"} with errors "e_p", ..., and "n_terms", "ok";
+    values NaN where not accepted (warning, or SeriesConvergenceError when strict).
     """
     if not (alpha0 > 0 and beta0 > 0 and eps > 0):
         raise ValueError(f"alpha0 = {alpha0}, beta0 = {beta0}, eps = {eps} are invalid: allowed range is > 0")
@@ -165,11 +191,12 @@ def omega_basis(Y, alpha0: float, beta0: float, eps: float, *, tol: float = DEFA
     nu = np.exp(-Yf)
     x = nu**2
     rho = alpha0 * x
-    inside = rho < 1.0
-    out = {key: np.full(Yf.size, np.nan) for key in ("p", "dp", "1", "d1", "2", "d2")}
+    keys = ("p", "dp", "1", "d1", "2", "d2")
+    out = {key: np.full(Yf.size, np.nan) for key in keys}
+    errs = {key: np.full(Yf.size, np.inf) for key in keys}
     nterms = np.zeros(Yf.size, int)
-    status = np.where(inside, 1, 3)
-    todo = np.flatnonzero(inside & np.isfinite(Yf))
+    status = np.where(rho < 1.0, 1, 3)  # 0 ok, 1 not converged, 2 inaccurate, 3 outside radius
+    todo = np.flatnonzero((rho < 1.0) & np.isfinite(Yf))
     n = 32
     while todo.size:
         n = min(n, max_terms)
@@ -188,34 +215,40 @@ def omega_basis(Y, alpha0: float, beta0: float, eps: float, *, tol: float = DEFA
         fac = np.ones(n)
         fac[1:] = (kk[1:] + 1) / kk[1:]  # extra growth of the k-weighted series
         xs = x[todo]
-        res = {}
-        st = np.zeros(todo.size, int)
+        res, er = {}, {}
+        alldone = np.ones(todo.size, bool)
         nt = np.zeros(todo.size, int)
         for key, coef, bound in (("a", co["a"], bo), ("ka", (2 * kk + 1) * co["a"], bo * fac),
                                  ("b", co["b"], be), ("kb", 2 * kk * co["b"], be * fac),
                                  ("c", co["c"], be * fac), ("kc", 2 * kk * co["c"], be * fac * fac)):
-            v, used, s = _sum_power_series(coef, bound, xs, tol)
-            res[key] = v
-            st = np.maximum(st, s)
+            v, used, dn, e = _sum_power_series(coef, bound, xs)
+            res[key], er[key] = v, e
+            alldone &= dn
             nt = np.maximum(nt, used)
-        done = (st == 0) | (st == 2) | (n >= max_terms)
-        sel = todo[done]
+        final = alldone | (n >= max_terms)
+        sel = todo[final]
         nus = nu[sel]
         logn = -Yf[sel]
-        r = {key: v[done] for key, v in res.items()}
-        w1 = r["b"]
-        th1 = r["kb"]
-        out["p"][sel] = nus * r["a"]
-        out["dp"][sel] = -nus * r["ka"]
-        out["1"][sel] = w1
-        out["d1"][sel] = -th1
-        out["2"][sel] = w1 * logn + r["c"]
-        out["d2"][sel] = -(th1 * logn + w1 + r["kc"])
-        status[sel] = st[done]
-        nterms[sel] = nt[done]
-        todo = todo[~done]
-        if n >= max_terms:
-            break
+        alog = np.abs(logn)
+        r = {key: v[final] for key, v in res.items()}
+        e = {key: v[final] for key, v in er.items()}
+        w1, th1 = r["b"], r["kb"]
+        vals = {"p": nus * r["a"], "dp": -nus * r["ka"], "1": w1, "d1": -th1,
+                "2": w1 * logn + r["c"], "d2": -(th1 * logn + w1 + r["kc"])}
+        with np.errstate(invalid="ignore", over="ignore"):
+            ers = {"p": nus * e["a"], "dp": nus * e["ka"], "1": e["b"], "d1": e["kb"],
+                   "2": e["b"] * alog + e["c"] + _EPS_MACH * (np.abs(w1 * logn) + np.abs(r["c"])),
+                   "d2": e["kb"] * alog + e["b"] + e["kc"]
+                   + _EPS_MACH * (np.abs(th1 * logn) + np.abs(w1) + np.abs(r["kc"]))}
+        good = np.ones(sel.size, bool)
+        for key in keys:
+            out[key][sel] = vals[key]
+            errs[key][sel] = ers[key]
+            with np.errstate(invalid="ignore"):
+                good &= np.isfinite(vals[key]) & (ers[key] <= tol * np.maximum(1.0, np.abs(vals[key])))
+        status[sel] = np.where(good, 0, np.where(alldone[final], 2, 1))
+        nterms[sel] = nt[final]
+        todo = todo[~final]
         n *= 4
     bad = status != 0
     for key in out:
@@ -234,30 +267,30 @@ def omega_basis(Y, alpha0: float, beta0: float, eps: float, *, tol: float = DEFA
         if strict:
             raise SeriesConvergenceError(msg)
         warnings.warn(msg, SeriesConvergenceWarning, stacklevel=2)
-    out = {key: v.reshape(shape) for key, v in out.items()}
-    out["n_terms"] = nterms.reshape(shape)
-    out["ok"] = (~bad).reshape(shape)
-    return out
+    res_out = {key: v.reshape(shape) for key, v in out.items()}
+    res_out.update({"e_" + key: v.reshape(shape) for key, v in errs.items()})
+    res_out["n_terms"] = nterms.reshape(shape)
+    res_out["ok"] = (~bad).reshape(shape)
+    return res_out
 
 
-def _basis_rel_err(tol: float) -> float:
-    """Relative error assumed for each basis value (the series' acceptance level)."""
-    return max(tol, 8 * _EPS_MACH)
-
-
-def _solve_AB_full(alpha0, beta0, eps, w0, dw0, tol, max_terms):
-    """A, B and their error bounds (dA, dB) from first-order perturbation of the 2x2 system
-    with basis values of relative error ``_basis_rel_err(tol)``."""
-    b = omega_basis(np.zeros(1), alpha0, beta0, eps, tol=tol, max_terms=max_terms, strict=False)
+def _solve_AB_full(alpha0, beta0, eps, w0, dw0, tol, max_terms, strict=False, b=None):
+    """A, B, M^-1 and the error bound e (2,) of the system's residual at Y = 0, from the basis
+    values' error estimates: the error of A w1 + B w2 + w_p at Y is then <= |[w1, w2](Y) M^-1| e
+    + (the errors at Y), to first order."""
+    nan = float("nan")
+    if b is None:  # else: the basis at Y = 0 in element 0 of b's arrays
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", SeriesConvergenceWarning)
+            b = omega_basis(np.zeros(1), alpha0, beta0, eps, tol=tol, max_terms=max_terms, strict=strict)
     M = np.array([[b["1"][0], b["2"][0]], [b["d1"][0], b["d2"][0]]])
     rhs = np.array([w0 - b["p"][0], dw0 - b["dp"][0]])
     if not np.all(np.isfinite(M)) or not np.all(np.isfinite(rhs)):
-        return (float("nan"),) * 4
+        return nan, nan, np.full((2, 2), nan), np.full(2, nan)
     x = np.linalg.solve(M, rhs)
-    d = _basis_rel_err(tol)
-    e = d * (np.abs(M) @ np.abs(x) + np.abs(np.array([b["p"][0], b["dp"][0]]))) + _EPS_MACH * np.abs(rhs)
-    dx = np.abs(np.linalg.inv(M)) @ e
-    return float(x[0]), float(x[1]), float(dx[0]), float(dx[1])
+    eM = np.array([[b["e_1"][0], b["e_2"][0]], [b["e_d1"][0], b["e_d2"][0]]])
+    e = eM @ np.abs(x) + np.array([b["e_p"][0], b["e_dp"][0]]) + 2 * _EPS_MACH * (np.abs(M) @ np.abs(x) + np.abs(rhs))
+    return float(x[0]), float(x[1]), np.linalg.inv(M), e
 
 
 def solve_AB(alpha0: float, beta0: float, eps: float, w0: float, dw0: float, *, tol: float = DEFAULT_TOL,
@@ -276,22 +309,41 @@ def omega_tilde_series(Y, alpha0: float, beta0: float, eps: float, w0: float, dw
                        strict: bool = False, return_error: bool = False) -> tuple:
     """(omega~(Y), d omega~/dY) from the series (5.22)-(5.26) with omega~(0) = w0, omega~'(0) = dw0.
 
-    Each basis sum is accurate to ``tol`` (relative to max(1, |value|)); the combination
+    Each basis value is accepted at ``tol`` (see :func:`omega_basis`); the combination
     A omega~_1 + B omega~_2 + omega~_p can lose digits by cancellation (large homogeneous
     solutions at Y = 0: large alpha_0 / (beta_0 eps^2)). A first-order error bound is propagated
     through the 2x2 solve for A, B and the sum; where it exceeds ``solution_tol`` * max(1, |value|)
     the value is NaN with a SeriesConvergenceWarning (SeriesConvergenceError if strict).
     With ``return_error`` the bounds (err_w, err_dw) are returned as well.
     """
-    A, B, dA, dB = _solve_AB_full(alpha0, beta0, eps, w0, dw0, tol, max_terms)
-    b = omega_basis(Y, alpha0, beta0, eps, tol=tol, max_terms=max_terms, strict=strict)
+    Y = np.asarray(Y, float)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", SeriesConvergenceWarning)
+        ball = omega_basis(np.concatenate([[0.0], Y.ravel()]), alpha0, beta0, eps, tol=tol, max_terms=max_terms,
+                           strict=strict)
+    b0 = {k: v[:1] for k, v in ball.items()}
+    b = {k: v[1:].reshape(Y.shape) for k, v in ball.items()}
+    A, B, Minv, e0 = _solve_AB_full(alpha0, beta0, eps, w0, dw0, tol, max_terms, strict, b=b0)
+    if caught and (not b["ok"].all() or not math.isfinite(A)):
+        warnings.warn(str(caught[0].message), SeriesConvergenceWarning, stacklevel=2)
+    if not math.isfinite(A):
+        msg = (f"micropolar series (5.23)-(5.25) did not converge to tol = {tol:g} at Y = 0 (alpha_0 = {alpha0}): "
+               "A, B of (5.22) cannot be fixed from the boundary values; values set to NaN")
+        warnings.warn(msg, SeriesConvergenceWarning, stacklevel=2)
+        nanv = np.full(np.shape(Y), np.nan)
+        return (nanv, nanv.copy(), nanv.copy(), nanv.copy()) if return_error else (nanv, nanv.copy())
     w = A * b["1"] + B * b["2"] + b["p"]
     dw = A * b["d1"] + B * b["d2"] + b["dp"]
-    d = _basis_rel_err(tol)
     with np.errstate(invalid="ignore", over="ignore"):
-        ew = dA * np.abs(b["1"]) + dB * np.abs(b["2"]) + d * (np.abs(A * b["1"]) + np.abs(B * b["2"]) + np.abs(b["p"]))
-        ed = dA * np.abs(b["d1"]) + dB * np.abs(b["d2"]) + d * (np.abs(A * b["d1"]) + np.abs(B * b["d2"])
-                                                                + np.abs(b["dp"]))
+        # propagators of the residual at Y = 0 (the solutions with unit initial values)
+        g1 = np.abs(b["1"] * Minv[0, 0] + b["2"] * Minv[1, 0])
+        g2 = np.abs(b["1"] * Minv[0, 1] + b["2"] * Minv[1, 1])
+        h1 = np.abs(b["d1"] * Minv[0, 0] + b["d2"] * Minv[1, 0])
+        h2 = np.abs(b["d1"] * Minv[0, 1] + b["d2"] * Minv[1, 1])
+        ew = (g1 * e0[0] + g2 * e0[1] + abs(A) * b["e_1"] + abs(B) * b["e_2"] + b["e_p"]
+              + 2 * _EPS_MACH * (np.abs(A * b["1"]) + np.abs(B * b["2"]) + np.abs(b["p"])))
+        ed = (h1 * e0[0] + h2 * e0[1] + abs(A) * b["e_d1"] + abs(B) * b["e_d2"] + b["e_dp"]
+              + 2 * _EPS_MACH * (np.abs(A * b["d1"]) + np.abs(B * b["d2"]) + np.abs(b["dp"])))
         bad = b["ok"] & ~((ew <= solution_tol * np.maximum(1.0, np.abs(w)))
                           & (ed <= solution_tol * np.maximum(1.0, np.abs(dw))))
     if np.any(bad):
@@ -425,6 +477,22 @@ class MicropolarModel:
                                    solution_tol=self.solution_tol)
         return w, dw, _rhs_5_21(Y, w, self.alpha0, self.K)
 
+    def evaluate(self, y) -> dict:
+        """All model profiles at y in one series evaluation: omega, u, du (= u'), deviation,
+        u_ns, n (if n0 is set), T (= T-bar)."""
+        y = np.asarray(y, float)
+        Y = y / self.h
+        w, dw, d2w = self.omega_tilde(y)
+        be2 = 0.5 * self.beta0 * self.eps**2
+        ex = np.exp(-Y)
+        u = self.U * (-ex - be2 * dw + self.A0())
+        du = self.W * (ex - be2 * d2w)
+        om = self.W * w
+        out = {"y": y, "omega": om, "u": u, "du": du, "deviation": -0.5 * du - om, "u_ns": self.u_navier_stokes(y),
+               "T": np.full(y.shape, self.T_bar)}
+        out["n"] = self.density(y) if self.n0 is not None else np.full(y.shape, np.nan)
+        return out
+
     def omega(self, y):
         return self.W * self.omega_tilde(y)[0]
 
@@ -468,7 +536,16 @@ def _get(profiles, name):
         return None
 
 
-def _clean_err(err, n):
+def _usable(err, mask):
+    """Restrict ``mask`` to points with a finite error when errors are given (layers whose
+    block error is undefined, e.g. data in < 2 blocks, are left out of the fit)."""
+    if err is None:
+        return mask
+    err = np.asarray(err, float)
+    return mask & np.isfinite(err) if np.isfinite(err[mask]).any() else mask
+
+
+def _clean_err(err, n=None):
     """Errors usable as weights: NaN/<=0 replaced by the median of the valid ones; None if none."""
     if err is None:
         return None
@@ -491,6 +568,7 @@ def fit_density(y, n, n_err=None, *, y_min: float = 0.0, y_max: float | None = N
     m = np.isfinite(y) & np.isfinite(n) & (n > 0) & (y >= y_min)
     if y_max is not None:
         m &= y <= y_max
+    m = _usable(n_err, m)
     if m.sum() < 3:
         raise ValueError(f"the density fit needs >= 3 layers with n > 0 in [{y_min}, {y_max}]; got {int(m.sum())}")
     err = _clean_err(None if n_err is None else np.asarray(n_err, float)[m], m.sum())
@@ -586,8 +664,8 @@ def fit_micropolar(profiles, sin_theta: float | None = None, *, y_min: float = 0
     om, u = _get(profiles, "omega"), _get(profiles, "u")
     om_err = _get(profiles, "omega_err")
     u_err = _get(profiles, "u_err")
-    mo = sel & np.isfinite(om)
-    mu = sel & np.isfinite(u)
+    mo = _usable(om_err, sel & np.isfinite(om))
+    mu = _usable(u_err, sel & np.isfinite(u))
     yo, yu = y[mo], y[mu]
     do, du = om[mo], u[mu]
     eo = _clean_err(None if om_err is None else om_err[mo], mo.sum())
@@ -603,11 +681,13 @@ def fit_micropolar(profiles, sin_theta: float | None = None, *, y_min: float = 0
                                u0=u0, omega0=omega0, domega0=p[3], sigma=sigma, g=g, mass=mass,
                                n0=dens["n0"], tol=tol)
 
+    yall = np.concatenate([yo, yu])
+
     def residuals(p):
-        mdl = make(p)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", SeriesConvergenceWarning)
-            r = np.concatenate([(mdl.omega(yo) - do) / eo, (mdl.u(yu) - du) / eu])
+            ev = make(p).evaluate(yall)
+            r = np.concatenate([(ev["omega"][:yo.size] - do) / eo, (ev["u"][yo.size:] - du) / eu])
         return np.where(np.isfinite(r), r, 1e6)
 
     if p0 is None:
@@ -634,7 +714,7 @@ def fit_micropolar(profiles, sin_theta: float | None = None, *, y_min: float = 0
     ratio = p[0] / p[1]
     var_ratio = ratio**2 * (cov[0, 0] / p[0] ** 2 + cov[1, 1] / p[1] ** 2 - 2 * cov[0, 1] / (p[0] * p[1]))
     factors = np.array([0.1, 0.25, 0.5, 0.75, 1.0, 1.5, 2.0] if profile_factors is None else profile_factors, float)
-    prof_a, prof_chi2 = [], []
+    prof_a, prof_chi2, prof_chi2_free, prof_beta = [], [], [], []
     for fct in factors:
         a = p[0] * fct
         if not 0 < a < alpha0_max:
@@ -643,11 +723,18 @@ def fit_micropolar(profiles, sin_theta: float | None = None, *, y_min: float = 0
         def r2(q, a=a):
             return residuals(np.array([a, a / ratio, q[0], q[1]]))
 
-        rr = least_squares(r2, p[2:], bounds=([1e-8, -np.inf], [np.inf, np.inf]), method="trf",
-                           x_scale="jac", xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=500)
+        def r3(q, a=a):
+            return residuals(np.array([a, q[0], q[1], q[2]]))
+
+        kw = dict(method="trf", x_scale="jac", xtol=1e-10, ftol=1e-10, gtol=1e-10, max_nfev=300)
+        rr = least_squares(r2, p[2:], bounds=([1e-8, -np.inf], [np.inf, np.inf]), **kw)
+        r3r = least_squares(r3, [a / ratio, *p[2:]], bounds=([1e-8, 1e-8, -np.inf], [np.inf, np.inf, np.inf]), **kw)
         prof_a.append(float(a))
         prof_chi2.append(float(rr.fun @ rr.fun))
+        prof_chi2_free.append(float(r3r.fun @ r3r.fun))
+        prof_beta.append(float(r3r.x[0]))
     prof_chi2 = np.array(prof_chi2)
+    prof_chi2_free = np.array(prof_chi2_free)
     degeneracy = {
         "corr_alpha0_beta0": corr,
         "ratio_alpha0_beta0": float(ratio),
@@ -657,8 +744,13 @@ def fit_micropolar(profiles, sin_theta: float | None = None, *, y_min: float = 0
         "profile_alpha0": prof_a,
         "profile_chi2": prof_chi2.tolist(),
         "profile_delta_chi2": (prof_chi2 - chi2).tolist(),
-        "note": "chi2 minimised over mu_s/rho0 and omega'(0) at fixed alpha_0 with alpha_0/beta_0 fixed; "
-                "a flat profile towards small alpha_0 is the degeneracy of section 5.3",
+        "profile_free_beta0": prof_beta,
+        "profile_free_ratio": (np.array(prof_a) / np.array(prof_beta)).tolist() if prof_a else [],
+        "profile_free_delta_chi2": (prof_chi2_free - chi2).tolist(),
+        "note": "profile_*: chi2 minimised over mu_s/rho0 and omega'(0) at alpha_0 = factor * alpha_0-hat, "
+                "with alpha_0/beta_0 fixed at its best value (profile_delta_chi2) or with beta_0 refitted "
+                "(profile_free_*: the best beta_0 and ratio at each alpha_0); a flat profile towards small "
+                "alpha_0 is the degeneracy of section 5.3",
     }
     mdl = make(p)
     out = {
@@ -691,10 +783,7 @@ def model_from_fit(fit: dict) -> MicropolarModel:
 def model_profiles(fit: dict, y) -> dict:
     """Model curves at y: n (5.17), T (= T-bar), omega (5.22), u (5.19), u_ns (Navier-Stokes),
     deviation (-u'/2 - omega)."""
-    m = model_from_fit(fit)
-    y = np.asarray(y, float)
-    return {"y": y, "n": m.density(y), "T": np.full(y.shape, m.T_bar), "omega": m.omega(y), "u": m.u(y),
-            "u_ns": m.u_navier_stokes(y), "deviation": m.deviation(y)}
+    return model_from_fit(fit).evaluate(y)
 
 
 def plot_figure_5_2(profiles, fit: dict, path: str | None = None, *, y_max: float | None = None, n_model: int = 300,
