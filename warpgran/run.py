@@ -187,21 +187,25 @@ def _simulate(cfg, run_dir: str, stop_after_rows: int | None = None) -> dict:
         e_rep = per_rep(e) / counts
         store.append_row({
             "time": sim.time, "step": sim.step,
-            "energy": per_rep(e) / counts, "energy_tagged": e[0],
+            "energy": e_rep, "energy_tagged": e[0],
+            "x_tagged": st["x"][0, 0], "y_tagged": st["x"][0, 1], "vx_tagged": st["v"][0, 0],
+            "vy_tagged": st["v"][0, 1], "omega_tagged": st["omega"][0],
             "collisions_pp": per_rep(obs.begun_pp).round(), "collisions_floor": per_rep(obs.begun_floor).round(),
             "contact_steps_pp": per_rep(obs.steps_pp).round(), "contact_steps_floor": per_rep(obs.steps_floor).round(),
             "contact_steps_multi": per_rep(obs.steps_multi).round(), "energy_steps": per_rep(obs.energy_sum),
             "density": _density(st["x"][:, 0], rep, R, scene.L, n_bins),
         })
-        return st, float(np.mean(e_rep)), e_rep
+        return st, float(np.mean(e_rep)), e_rep, obs
 
-    def record_snapshot(st):
-        store.append_snapshot(sim.time, sim.step, {"x": st["x"][:, 0], "y": st["x"][:, 1], "vx": st["v"][:, 0],
-                                         "vy": st["v"][:, 1], "omega": st["omega"]})
+    def record_snapshot(st, obs):
+        store.append_snapshot(sim.time, sim.step, {
+            "x": st["x"][:, 0], "y": st["x"][:, 1], "vx": st["v"][:, 0], "vy": st["v"][:, 1], "omega": st["omega"],
+            "disk_collisions_pp": obs.begun_pp, "disk_collisions_floor": obs.begun_floor,
+            "disk_contact_steps_pp": obs.steps_pp, "disk_contact_steps_floor": obs.steps_floor})
 
     if not resume:
-        st, _, _ = record_row()
-        record_snapshot(st)
+        st, _, _, obs = record_row()
+        record_snapshot(st, obs)
         store.flush(sim.step)
         _save_checkpoint(run_dir, sim, store, {})
 
@@ -218,14 +222,14 @@ def _simulate(cfg, run_dir: str, stop_after_rows: int | None = None) -> dict:
         while sim.step < total:
             target = min(total, (sim.step // n_every + 1) * n_every)
             sim.run(target - sim.step)
-            st, e_now, e_rep = record_row()
+            st, e_now, e_rep, obs = record_row()
             rows += 1
             decided = False
             if cfg.run.stop_when == "phase_decided":
                 e_max = np.maximum(e_max, e_rep)
                 decided = bool(np.all((e_max > phase["e_accelerated"]) | (e_rep < phase["e_stopped"])))
             if (rows_per_snap and (sim.step // n_every) % rows_per_snap == 0) or sim.step == total or decided:
-                record_snapshot(st)
+                record_snapshot(st, obs)
             now = time.perf_counter()
             if now - t_flush >= cfg.output.flush_every_s:
                 store.flush(sim.step)

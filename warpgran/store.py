@@ -7,6 +7,7 @@ time series, dims (time[, replica[, xbin]]), one row per output interval:
     time, step                       simulated time (= step x dt) and step number
     energy (time, replica)           E-bar(t), eq. 6.3: mean kinetic energy per disk, eq. 6.4
     energy_tagged (time)             E_1(t): the kinetic energy of the tagged disk (disk 0)
+    x_tagged, y_tagged, vx_tagged, vy_tagged, omega_tagged (time)   the tagged disk's state
     collisions_pp, collisions_floor  cumulative number of contacts begun, summed over the
                                      replica's disks (a disk-disk collision counts once per disk)
     contact_steps_pp, contact_steps_floor, contact_steps_multi
@@ -15,7 +16,8 @@ time series, dims (time[, replica[, xbin]]), one row per output interval:
     energy_steps (time, replica)     cumulative sum over steps and disks of E_i (time averages)
     density (time, replica, xbin)    disks per unit length along the slope, in bins of x
 snapshots, dims (snap[, disk]):
-    snap_time, snap_step, x, y, vx, vy, omega
+    snap_time, snap_step, x, y, vx, vy, omega, and the per-disk cumulative counters
+    disk_collisions_pp, disk_collisions_floor, disk_contact_steps_pp, disk_contact_steps_floor
 static:
     diameter (disk), replica_of (disk), xbin (xbin, bin centres), floor_x (floor_disk)
 
@@ -47,6 +49,11 @@ SERIES = {
     "step": ((), "i8"),
     "energy": (("replica",), "f8"),
     "energy_tagged": ((), "f8"),
+    "x_tagged": ((), "f8"),
+    "y_tagged": ((), "f8"),
+    "vx_tagged": ((), "f8"),
+    "vy_tagged": ((), "f8"),
+    "omega_tagged": ((), "f8"),
     "collisions_pp": (("replica",), "i8"),
     "collisions_floor": (("replica",), "i8"),
     "contact_steps_pp": (("replica",), "i8"),
@@ -56,6 +63,8 @@ SERIES = {
     "density": (("replica", "xbin"), "f4"),
 }
 SNAPSHOT_FIELDS = ("x", "y", "vx", "vy", "omega")
+# per-disk cumulative counters at each snapshot (e.g. who is in the bottom layer, sec. 4.3.3)
+SNAPSHOT_COUNTERS = ("disk_collisions_pp", "disk_collisions_floor", "disk_contact_steps_pp", "disk_contact_steps_floor")
 
 
 class StoreError(RuntimeError):
@@ -112,6 +121,9 @@ class RunStore:
         for name in SNAPSHOT_FIELDS:
             g.create_array(name, shape=(0, n_disks), chunks=(snap_chunk, n_disks), dtype="f8",
                            dimension_names=["snap", "disk"], fill_value=np.nan)
+        for name in SNAPSHOT_COUNTERS:
+            g.create_array(name, shape=(0, n_disks), chunks=(snap_chunk, n_disks), dtype="i8",
+                           dimension_names=["snap", "disk"], fill_value=0)
         g.create_array("diameter", data=np.asarray(diameter, "f8"), dimension_names=["disk"])
         g.create_array("replica_of", data=np.asarray(replica, "i4"), dimension_names=["disk"])
         g.create_array("xbin", data=(np.arange(n_bins) + 0.5) * bw, dimension_names=["xbin"])
@@ -163,10 +175,11 @@ class RunStore:
             self._rows = []
         if self._snaps:
             k = len(self._snaps)
-            for name in ("snap_time", "snap_step", *SNAPSHOT_FIELDS):
+            for name in ("snap_time", "snap_step", *SNAPSHOT_FIELDS, *SNAPSHOT_COUNTERS):
                 arr = self.group[name]
                 n = arr.shape[0]
-                block = np.stack([np.asarray(s[name]) for s in self._snaps]).astype(arr.dtype)
+                zero = np.zeros(arr.shape[1:], arr.dtype)  # counters are optional for writers
+                block = np.stack([np.asarray(s.get(name, zero)) for s in self._snaps]).astype(arr.dtype)
                 arr.resize((n + k, *arr.shape[1:]))
                 arr[n:n + k] = block
             self._snaps = []
@@ -181,7 +194,7 @@ class RunStore:
             arr = self.group[name]
             if arr.shape[0] > n_time:
                 arr.resize((n_time, *arr.shape[1:]))
-        for name in ("snap_time", "snap_step", *SNAPSHOT_FIELDS):
+        for name in ("snap_time", "snap_step", *SNAPSHOT_FIELDS, *SNAPSHOT_COUNTERS):
             arr = self.group[name]
             if arr.shape[0] > n_snap:
                 arr.resize((n_snap, *arr.shape[1:]))

@@ -14,7 +14,22 @@ import os
 
 from hydra.experimental.callback import Callback
 
+# listed first, in this order, when present; every other scalar metric follows
 SUMMARY_METRICS = ("E", "N_c", "N_w", "t_c", "t_w", "multi_c", "multi_w", "t_multi", "E_final")
+_NOT_METRICS = {"steps", "wall_s", "steps_per_s", "status", "n_blocks"}
+
+
+def _metric_columns(rows) -> list[str]:
+    """Scalar metrics (numbers or short strings such as a regime label) found in the jobs."""
+    seen = []
+    for r in rows:
+        for k, v in r.get("metrics", {}).items():
+            if k in _NOT_METRICS or k.endswith("_err") or k in seen:
+                continue
+            if isinstance(v, (int, float, str)) and not isinstance(v, bool):
+                seen.append(k)
+    first = [m for m in SUMMARY_METRICS if m in seen]
+    return first + [k for k in seen if k not in first]
 
 
 def _parse_overrides(job_dir: str) -> dict:
@@ -65,7 +80,7 @@ def write_summary(sweep_dir: str) -> list[dict]:
     swept = [k for k in keys if len({r["overrides"].get(k) for r in rows}) > 1] or keys
     with open(os.path.join(sweep_dir, "summary.csv"), "w", newline="") as fh:
         w = csv.writer(fh)
-        cols = [m for m in SUMMARY_METRICS if any(m in r.get("metrics", {}) for r in rows)]
+        cols = _metric_columns(rows)
         w.writerow(["job", *swept, "status", *cols, *(c + "_err" for c in cols), "message"])
         for r in rows:
             m = r.get("metrics", {})
@@ -92,7 +107,8 @@ def _plot(sweep_dir, rows, swept):
     xs = [_numeric(r["overrides"].get(par)) for r in ok]
     if any(x is None for x in xs):
         return
-    metrics = [m for m in SUMMARY_METRICS if all(m in r["metrics"] for r in ok)]
+    metrics = [m for m in _metric_columns(ok)
+               if all(isinstance(r["metrics"].get(m), (int, float)) for r in ok)][:8]
     if not metrics:
         return
     inv = par.endswith("k_n")  # the thesis plots against 1/k_n

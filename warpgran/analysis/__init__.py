@@ -97,8 +97,6 @@ def binary_collision(run_dir, store_path, cfg, mat) -> dict:
             "tau_c_measured": tau_meas, "tau_c_eq_3_18": mat.tau_c, "dt": float(ds.attrs["dt"])}
 
 
-from . import chapter6  # noqa: E402
-
 def none(run_dir, store_path, cfg, mat) -> dict:
     """No analysis (e.g. on a machine without the plotting stack); analyse the store later."""
     return {}
@@ -109,14 +107,22 @@ ANALYSES = {
     "generic": generic,
     "stiffness_metrics": stiffness_metrics,
     "binary_collision": binary_collision,
-    "uniform_flow_onset": chapter6.uniform_flow_onset,
-    "phase_point": chapter6.phase_point,
-    "phase_diagram": chapter6.phase_diagram,
-    "clustering": chapter6.clustering,
 }
 
 
+def _register_chapters() -> None:
+    """Each chapter module exports ANALYSES = {name: function} (imported lazily: they plot)."""
+    from . import chapter4, chapter5, chapter6
+
+    for mod in (chapter4, chapter5, chapter6):
+        for name, fn in getattr(mod, "ANALYSES", {}).items():
+            if name in ANALYSES and ANALYSES[name] is not fn:
+                raise RuntimeError(f"analysis {name!r} is defined twice")
+            ANALYSES[name] = fn
+
+
 def run_analysis(name: str, run_dir: str, store_path: str, cfg, mat) -> dict:
+    _register_chapters()
     if name not in ANALYSES:
         raise ValueError(f"experiment.analysis = {name!r} is unknown: allowed {sorted(ANALYSES)}")
     return ANALYSES[name](run_dir, store_path, cfg, mat)

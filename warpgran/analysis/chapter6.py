@@ -220,3 +220,11 @@ def clustering(run_dir, store_path, cfg, mat) -> dict:
     out.update({"order_parameter_final": float(a[-1]), "order_parameter_max": float(a.max()),
                 "onset_time": t_on, "onset_threshold": thr})
     return out
+
+
+ANALYSES = {
+    "uniform_flow_onset": uniform_flow_onset,
+    "phase_point": phase_point,
+    "phase_diagram": phase_diagram,
+    "clustering": clustering,
+}
