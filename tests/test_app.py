@@ -179,3 +179,9 @@ def test_analysis_notebook_runs_against_a_ci_run(ci_run):
     assert sum(1 for o in outputs if "image/png" in o.get("data", {})) >= 4
     text = "".join(o.get("text", "") for o in outputs)
     assert "status: complete" in text and '"N_c"' in text
+
+
+def test_scale_refines_a_group_choice_and_command_line_values_win():
+    cfg = apply_scale(registry.compose("micropolar_profile", ["scale=ci", "integrator=ab2", "run.t_end=7"]))
+    assert cfg.experiment.params.t_min == 30.0  # from the ci scale, although +experiment selected the node
+    assert cfg.run.t_end == 7.0 and cfg.integrator.name == "ab2"

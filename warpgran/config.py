@@ -166,8 +166,13 @@ def apply_scale(cfg) -> Any:
     merged = OmegaConf.merge(cfg, over)
     for item in cfg.get("overrides") or []:
         key = item.split("=", 1)[0].lstrip("+~")
-        if "=" in item and not key.startswith("hydra") and OmegaConf.select(cfg, key) is not None:
-            OmegaConf.update(merged, key, OmegaConf.select(cfg, key), merge=False)
+        if "=" not in item or key.startswith("hydra"):
+            continue
+        value = OmegaConf.select(cfg, key)
+        # value overrides (run.t_end=5) win; a group choice (+experiment=x, integrator=ab2)
+        # selected a whole node, which the scale then refines
+        if value is not None and not OmegaConf.is_config(value):
+            OmegaConf.update(merged, key, value, merge=False)
     return merged
 
 

@@ -49,7 +49,7 @@ def compose(name: str | None, overrides: list[str] = ()):
     with initialize_config_dir(config_dir=CONF_DIR, version_base="1.3"):
         ov = ([f"+experiment={name}"] if name else []) + list(overrides)
         cfg = hcompose(config_name="config", overrides=ov)
-        cfg.overrides = list(overrides)
+        cfg.overrides = ([f"+experiment={name}"] if name else []) + list(overrides)  # as the CLI records them
         return cfg
 
 
