@@ -1,5 +1,7 @@
 # @package _global_
 # Section 4.3.2, figures 4.4-4.6: dilute collisional flow on a bumpy slope (AB2, chapter 4).
+# Stiffness: sweep=hard_sphere (material.k_n, e_n = beta = 0.7 held). Metrics over
+# t >= run.t_avg_start; profiles.png (fig. 4.6) from the snapshots of the same window.
 defaults:
   - override /scenario: collisional_flow
   - override /material: table_6_1
@@ -7,19 +9,20 @@ defaults:
 
 experiment:
   name: collisional_flow
-  description: 50 disks on a bumpy slope of length 50.1 at sin theta = 0.45; E, N_c, N_w, t_c, t_w
+  description: 50 disks on a bumpy slope of length 50.1 at sin theta = 0.45; E, N_c, N_w, t_c, t_w and the n(y), u(y) profiles
   thesis: section 4.3.2, figures 4.4-4.6
-  analysis: stiffness_metrics
+  analysis: collisional_flow
+  params: {layer_width: 1.0, n_blocks: 5}
 
 output:
   every: 1.0
-  snapshot_every: 50.0
+  snapshot_every: 5.0
   bin_width: 5.01
 
 scales:
   ci:
     run: {t_end: 30.0, t_avg_start: 15.0}
-    output: {every: 0.5, snapshot_every: 10.0}
+    output: {every: 0.5, snapshot_every: 0.5}
   quick:
     run: {t_end: 600.0, t_avg_start: 100.0}
   thesis:

@@ -1,6 +1,12 @@
 # @package _global_
 # Section 4.3.3, figures 4.7-4.10: dense frictional flow of 100 polydisperse disks on a flat
-# floor (L = 10.02, sin theta = 0.20).
+# floor (L = 10.02, sin theta = 0.20). Several samples (run.replicas, seeds seed, seed+1, ...);
+# each sample's E(t) is cut into steady parts (width of the fluctuations < 0.45 over > 500 time
+# units, mean E in [0.4, 0.8]; footnote 3's exception for the softest k_n is automatic) and the
+# metrics are averaged over the selected parts only; N_w, t_w per particle of the bottom layer.
+# The ci scale (t_end = 10) is far shorter than one 500-time-unit part: its metrics fall back to
+# the whole window (metrics steady_selected = false, fallback_whole_window = true).
+# Stiffness: sweep=hard_sphere.
 defaults:
   - override /scenario: frictional_flow
   - override /material: table_6_1
@@ -8,20 +14,24 @@ defaults:
 
 experiment:
   name: frictional_flow
-  description: 100 polydisperse disks in ten layers on a flat slope (sin theta = 0.2)
+  description: 100 polydisperse disks in ten layers on a flat slope (sin theta = 0.2), several samples, steady parts only
   thesis: section 4.3.3, figures 4.7-4.10
-  analysis: stiffness_metrics
+  analysis: frictional_flow
+  params: {width: 0.45, min_duration: 500.0, e_range: [0.4, 0.8], method: strict, soft_exception: null, n_blocks: 10}
+
+run:
+  replicas: 3
 
 output:
   every: 1.0
-  snapshot_every: 50.0
+  snapshot_every: 10.0
   bin_width: 2.004
 
 scales:
   ci:
-    run: {t_end: 10.0, t_avg_start: 5.0}
-    output: {every: 0.5, snapshot_every: 5.0}
+    run: {t_end: 10.0, t_avg_start: 5.0, replicas: 2}
+    output: {every: 0.5, snapshot_every: 1.0}
   quick:
-    run: {t_end: 300.0, t_avg_start: 100.0}
+    run: {t_end: 1500.0, t_avg_start: 200.0, replicas: 3}
   thesis:
-    run: {t_end: 2000.0, t_avg_start: 500.0}
+    run: {t_end: 2000.0, t_avg_start: 200.0, replicas: 10}

@@ -112,9 +112,16 @@ ANALYSES = {
 
 def _register_chapters() -> None:
     """Each chapter module exports ANALYSES = {name: function} (imported lazily: they plot)."""
-    from . import chapter4, chapter5, chapter6
+    import importlib
 
-    for mod in (chapter4, chapter5, chapter6):
+    mods = []
+    for name in ("chapter4", "chapter5", "chapter6", "tradeoff"):
+        try:
+            mods.append(importlib.import_module(f"{__name__}.{name}"))
+        except ModuleNotFoundError as exc:
+            if exc.name != f"{__name__}.{name}":
+                raise
+    for mod in mods:
         for name, fn in getattr(mod, "ANALYSES", {}).items():
             if name in ANALYSES and ANALYSES[name] is not fn:
                 raise RuntimeError(f"analysis {name!r} is defined twice")

@@ -19,6 +19,7 @@ from __future__ import annotations
 import collections
 import dataclasses
 import math
+import os
 
 import numpy as np
 
@@ -408,3 +409,509 @@ def loglog_slope(x, y) -> LogFit:
     if np.any(x <= 0) or np.any(y <= 0):
         raise ValueError("loglog_slope needs x > 0 and y > 0")
     return _linfit(np.log(x), np.log(y))
+
+
+# ================================================================== experiment analyses
+# Registered as ANALYSES (warpgran.analysis.run_analysis): fn(run_dir, store_path, cfg, mat) ->
+# metrics. Each reads only the store (and the composed config for its parameters) and writes its
+# figures into run_dir.
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _open(store_path):
+    import xarray as xr
+
+    return xr.open_zarr(store_path, consolidated=False)
+
+
+def _params(cfg, defaults: dict) -> dict:
+    """experiment.params over ``defaults`` (plain Python values)."""
+    from omegaconf import OmegaConf
+
+    p = cfg.experiment.get("params") or {}
+    p = OmegaConf.to_container(p, resolve=True) if OmegaConf.is_config(p) else dict(p)
+    return {**defaults, **p}
+
+
+def _finite_or_none(x):
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+# ------------------------------------------------------------------ single particle (4.3.1)
+SINGLE_PARTICLE_DEFAULTS = {"transient": 0.25, "e_stop": 1e-6, "tail": 0.1, "growth": 1.5, "e_blowup": 500.0,
+                            "period_method": "acf", "vy_window": 20.0}
+
+
+def single_particle(run_dir, store_path, cfg, mat) -> dict:
+    """Section 4.3.1 (figures 4.2-4.3): the chapter 4 metrics of the single disk (E, N_w, t_w,
+    multi_w ... over t >= run.t_avg_start, :func:`warpgran.analysis.metrics.metrics_from_store`),
+    plus
+
+    * ``regime``: "A" (stops), "B" (steady), "C" (accelerates) from the disk's E(t) over the whole
+      run by :func:`classify_single_particle` (thresholds from experiment.params: transient,
+      e_stop, tail, growth, e_blowup), with ``regime_growth`` and ``regime_e_late`` (its details);
+    * ``period_vy``: :func:`period_of_vy` of v_y(t) (``vy_tagged``) over t >= t_avg_start (Fig. 4.2:
+      Delta t ~ 4 at sin theta = 0.13); None when the disk stopped (regime A) or no period is found;
+      ``vx_mean`` over the window and ``period_floor_disk`` = floor spacing / <v_x> (one floor disk
+      passed per period);
+    * figures: energy.png, spacetime.png, snapshot.png (generic) and vy.png (Fig. 4.2: v_y(t) over
+      the first ``vy_window`` time units of the averaging window, and the whole run).
+    """
+    from . import stiffness_metrics
+
+    p = _params(cfg, SINGLE_PARTICLE_DEFAULTS)
+    out = stiffness_metrics(run_dir, store_path, cfg, mat)
+    ds = _open(store_path)
+    t = ds["time"].values
+    e = ds["energy_tagged"].values
+    vy = ds["vy_tagged"].values
+    vx = ds["vx_tagged"].values
+    reg, d = classify_single_particle(t, e, transient=p["transient"], e_stop=p["e_stop"], tail=p["tail"],
+                                      growth=p["growth"], e_blowup=p["e_blowup"], return_details=True)
+    t0 = float(cfg.run.t_avg_start)
+    win = t >= t0 - 1e-12
+    period = math.nan
+    if reg != "A":
+        try:
+            period = period_of_vy(t, vy, t_min=t0, method=p["period_method"])
+        except ValueError:
+            period = math.nan
+    vx_mean = _tmean(t[win], vx[win]) if win.sum() > 1 else math.nan
+    spacing = None
+    if "floor_x" in ds:
+        fx = np.sort(ds["floor_x"].values)
+        if fx.size > 1:
+            spacing = float(np.median(np.diff(fx)))
+    out.update({
+        "regime": reg, "regime_growth": _finite_or_none(d.growth), "regime_e_late": d.e_late,
+        "regime_e_tail_max": d.e_tail_max, "period_vy": _finite_or_none(period), "vx_mean": vx_mean,
+        "period_floor_disk": _finite_or_none(spacing / vx_mean) if spacing and vx_mean > 0 else None,
+    })
+    plt = _plt()
+    fig, axes = plt.subplots(2, 1, figsize=(7, 5.5))
+    zoom = win & (t <= t0 + float(p["vy_window"]))
+    axes[0].plot(t[zoom], vy[zoom], lw=0.9, color="C3",
+                 label=f"$k_n$ = {mat.k_n:.3g}, sin theta = {float(cfg.scenario.sin_theta):.3g}")
+    if math.isfinite(period) and zoom.any():
+        for k in range(int(float(p["vy_window"]) / period) + 1):
+            axes[0].axvline(t[zoom][0] + k * period, color="0.8", lw=0.6, zorder=0)
+    axes[0].set_xlabel("t")
+    axes[0].set_ylabel("$v_y$")
+    per = f"{period:.3g}" if math.isfinite(period) else "none"
+    axes[0].set_title(f"Fig. 4.2: regime {reg}, period of $v_y$ = {per} (grey lines)", fontsize=9)
+    axes[0].legend(frameon=False, fontsize=8)
+    axes[1].plot(t, vy, lw=0.5, color="C3", label="$v_y$")
+    axes[1].plot(t, vx, lw=0.8, color="C0", label="$v_x$")
+    axes[1].axvline(t0, color="k", lw=0.6, ls=":")
+    axes[1].set_xlabel("t")
+    axes[1].set_ylabel("velocity")
+    axes[1].legend(frameon=False, fontsize=8)
+    fig.tight_layout()
+    fig.savefig(os.path.join(run_dir, "vy.png"), dpi=120)
+    plt.close(fig)
+    return out
+
+
+# ------------------------------------------------------------------ profiles (figs 4.6, 4.9)
+def _profiles_figure(prof, path: str, title: str) -> None:
+    plt = _plt()
+    fig, axes = plt.subplots(1, 2, figsize=(7, 4), sharey=True)
+    y = prof["y"].values
+    for ax, name, lab in ((axes[0], "n", "number density n(y)"), (axes[1], "u", "flow velocity u(y)")):
+        val, err = prof[name].values, prof[name + "_err"].values
+        ax.errorbar(val, y, xerr=np.nan_to_num(err), marker="o", ms=3, lw=1, capsize=2)
+        ax.set_xlabel(lab)
+    axes[0].set_ylabel("y (from the floor's centre line)")
+    fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def _profile_metrics(prof, prefix="profile_") -> dict:
+    keep = np.isfinite(prof["n"].values) & (prof["count"].values > 0)
+    return {prefix + "y": prof["y"].values[keep].tolist(), prefix + "n": prof["n"].values[keep].tolist(),
+            prefix + "u": prof["u"].values[keep].tolist(),
+            prefix + "n_snapshots": int(prof.attrs["n_snapshots"])}
+
+
+def collisional_flow(run_dir, store_path, cfg, mat) -> dict:
+    """Section 4.3.2 (figures 4.5-4.6): the stiffness metrics (E, N_c, N_w, t_c, t_w, multi_c,
+    multi_w with _err, over t >= run.t_avg_start) and the layer profiles n(y), u(y) of figure 4.6
+    from the snapshots in the same window (:func:`warpgran.analysis.profiles.layer_profiles`,
+    layers one diameter wide, y from the floor disks' centre line, errors from blocks of
+    snapshots), drawn in profiles.png and listed as ``profile_y``, ``profile_n``, ``profile_u``.
+    Also ``tau_c`` and ``tau_w`` (eq. 4.2; sec. 4.3.2 fn. 2) for comparing t_c with N_c tau_c."""
+    from . import stiffness_metrics
+    from .profiles import layer_profiles
+
+    p = _params(cfg, {"layer_width": 1.0, "n_blocks": 5})
+    out = stiffness_metrics(run_dir, store_path, cfg, mat)
+    out.update({"tau_c": mat.tau_c, "tau_w": mat.tau_w})
+    ds = _open(store_path)
+    t0 = float(cfg.run.t_avg_start)
+    try:
+        prof = layer_profiles(ds, t0, math.inf, origin="floor", layer_width=float(p["layer_width"]),
+                              n_blocks=int(p["n_blocks"]))
+    except ValueError as exc:  # no snapshot in the window
+        out["profiles_error"] = str(exc)
+        return out
+    _profiles_figure(prof, os.path.join(run_dir, "profiles.png"),
+                     f"Fig. 4.6: collisional flow, $k_n$ = {mat.k_n:.3g}, {prof.attrs['n_snapshots']} snapshots, "
+                     f"t in [{prof.attrs['t_first']:.4g}, {prof.attrs['t_last']:.4g}]")
+    out.update(_profile_metrics(prof))
+    return out
+
+
+# ------------------------------------------------------------------ frictional flow (4.3.3)
+FRICTIONAL_DEFAULTS = {"width": 0.45, "min_duration": 500.0, "e_range": [0.4, 0.8], "method": "strict",
+                       "soft_exception": None, "n_blocks": 10}
+_SERIES = ("time", "step", "collisions_pp", "collisions_floor", "contact_steps_pp", "contact_steps_floor",
+           "contact_steps_multi", "energy_steps")
+
+
+def _bottom_layer(ds, disks, t_a, t_b):
+    """Disks (indices into ``disks``) that touched the floor between the snapshots bracketing
+    [t_a, t_b] as closely as possible from inside (outside where the part holds < 2 snapshots),
+    from the per-disk cumulative counter ``disk_contact_steps_floor``; and the snapshot times used."""
+    st = ds["snap_time"].values
+    inner = np.flatnonzero((st >= t_a - 1e-9) & (st <= t_b + 1e-9))
+    if inner.size >= 2:
+        a, b = int(inner[0]), int(inner[-1])
+    else:
+        a = int(max(np.searchsorted(st, t_a + 1e-9, side="right") - 1, 0))
+        b = int(min(np.searchsorted(st, t_b - 1e-9, side="left"), st.size - 1))
+    c = ds["disk_contact_steps_floor"].isel(snap=[a, b], disk=disks).values
+    touched = np.flatnonzero(c[1] - c[0] > 0)
+    return touched, (float(st[a]), float(st[b]))
+
+
+def _combine(parts_metrics, weights, names) -> dict:
+    """Duration-weighted mean of per-part metrics; errors combined as independent."""
+    w = np.asarray(weights, float)
+    w = w / w.sum()
+    out = {}
+    for k in names:
+        v = np.array([m[k] for m in parts_metrics], float)
+        e = np.array([m[k + "_err"] for m in parts_metrics], float)
+        out[k] = float(np.sum(w * v))
+        out[k + "_err"] = float(np.sqrt(np.nansum((w * e) ** 2))) if np.isfinite(e).any() else math.nan
+    return out
+
+
+def frictional_metrics(ds, tau_c: float, tau_w: float, t_start: float, width=0.45, min_duration=500.0,
+                       e_range=(0.4, 0.8), method="strict", soft_exception=False, n_blocks=10) -> dict:
+    """Section 4.3.3's averages over the steady parts of every sample (replica) of a store.
+
+    Each replica's E-bar(t) over t >= t_start goes through :func:`steady_parts` (width,
+    min_duration, e_range, method, soft_exception: footnote 3). Per selected part [t_a, t_b]
+    (rows of the store), :func:`warpgran.analysis.metrics.block_metrics` over that replica's
+    counters gives E, N_c, t_c, multi_c, t_multi per particle in the system and N_w, t_w, multi_w
+    per particle *of the bottom layer* (thesis: "the collision rate ... between the particles and
+    the slope per particle in the bottom layer"): the disks whose ``disk_contact_steps_floor``
+    grew over the part (snapshot resolution, :func:`_bottom_layer`). Parts are combined weighted
+    by their duration (errors: the block errors of each part, combined as independent).
+
+    If no part qualifies in any sample (e.g. a run shorter than ``min_duration``), the metrics are
+    taken over the whole window t >= t_start of all samples (pooled, the bottom layer being the
+    disks that touched the floor in the window) and ``steady_selected`` is False
+    (``fallback_whole_window`` True).
+
+    Returns the metrics plus ``parts`` (a list of {sample, seed, t_start, t_end, E_mean,
+    n_bottom}), ``n_parts``, ``samples_selected`` (indices of samples with a part),
+    ``selected_time``, ``sample_E_mean`` (each sample's E over the window) and ``n_bottom``.
+    """
+    from .metrics import NAMES, block_metrics
+
+    reps = ds.attrs.get("replicas") or [{"seed": None}] * ds.sizes["replica"]
+    R = int(ds.sizes["replica"])
+    raw = {k: ds[k].values for k in _SERIES}
+    t = raw["time"]
+    rep_of = ds["replica_of"].values
+    win = t >= t_start - 1e-12
+    per_part, weights, parts, sample_e = [], [], [], []
+    sys_names = ("E", "N_c", "t_c", "multi_c", "t_multi")
+    wall_names = ("N_w", "t_w", "multi_w")
+
+    def part_metrics(r_list, ia, ib):
+        """Metrics over rows ia..ib of the replicas r_list (pooled), and the bottom-layer size."""
+        disks = np.flatnonzero(np.isin(rep_of, r_list))
+        n_sys = disks.size
+        ser = {"time": t[ia:ib + 1], "step": raw["step"][ia:ib + 1]}
+        for k in _SERIES[2:]:
+            ser[k] = raw[k][ia:ib + 1][:, r_list].sum(axis=1)
+        bottom, _ = _bottom_layer(ds, disks, float(t[ia]), float(t[ib]))
+        n_bot = int(bottom.size)
+        m_sys = block_metrics(ser, n_sys, tau_c, tau_w, float(t[ia]), n_blocks)
+        m_bot = block_metrics(ser, max(n_bot, 1), tau_c, tau_w, float(t[ia]), n_blocks)
+        m = {k: m_sys[k] for k in sys_names}
+        m.update({k + "_err": m_sys[k + "_err"] for k in sys_names})
+        m.update({k: m_bot[k] for k in wall_names})
+        m.update({k + "_err": m_bot[k + "_err"] for k in wall_names})
+        return m, n_bot
+
+    for r in range(R):
+        e_r = ds["energy"].values[:, r]
+        tw, ew = t[win], e_r[win]
+        sample_e.append(_tmean(tw, ew) if tw.size > 1 else math.nan)
+        if tw.size < 2:
+            continue
+        found, _ = steady_parts(tw, ew, width=width, min_duration=min_duration,
+                                e_range=None if e_range is None else tuple(e_range),
+                                soft_exception=soft_exception, method=method)
+        for ta, tb, emean in found:
+            ia, ib = int(np.searchsorted(t, ta - 1e-12)), int(np.searchsorted(t, tb + 1e-12) - 1)
+            if ib - ia < 2:
+                continue
+            m, n_bot = part_metrics([r], ia, ib)
+            per_part.append(m)
+            weights.append(tb - ta)
+            parts.append({"sample": r, "seed": reps[r].get("seed"), "t_start": ta, "t_end": tb,
+                          "E_mean": emean, "n_bottom": n_bot})
+    out = {"steady_selected": bool(parts), "fallback_whole_window": not parts, "parts": parts,
+           "n_parts": len(parts), "samples_selected": sorted({p["sample"] for p in parts}),
+           "n_samples": R, "selected_time": float(sum(weights)), "sample_E_mean": sample_e,
+           "selection": {"width": width, "min_duration": min_duration,
+                         "e_range": None if e_range is None else list(e_range), "method": method,
+                         "soft_exception": bool(soft_exception)}}
+    if parts:
+        out.update(_combine(per_part, weights, NAMES))
+        out["n_bottom"] = float(np.average([p["n_bottom"] for p in parts], weights=weights))
+    else:
+        idx = np.flatnonzero(win)
+        m, n_bot = part_metrics(list(range(R)), int(idx[0]), int(idx[-1]))
+        out.update({k: m[k] for k in NAMES})
+        out.update({k + "_err": m[k + "_err"] for k in NAMES})
+        out["n_bottom"] = n_bot / R
+        out["window"] = [float(t[idx[0]]), float(t[idx[-1]])]
+    return out
+
+
+def frictional_flow(run_dir, store_path, cfg, mat) -> dict:
+    """Section 4.3.3 (figures 4.8-4.10): run.replicas samples (seeds seed, seed+1, ...), each
+    sample's E-bar(t) over t >= run.t_avg_start cut into steady parts by the thesis' selection
+    (experiment.params: width 0.45, min_duration 500, e_range [0.4, 0.8], method; soft_exception
+    null = automatic, footnote 3, for k_n <= :data:`SOFTEST_K_N`) and the metrics averaged over the
+    selected parts only, with N_w, t_w, multi_w per particle of the bottom layer
+    (:func:`frictional_metrics`). When no part qualifies, ``steady_selected`` is False and the
+    metrics are over the whole window (the ci scale, t_end = 10, is far shorter than one
+    500-time-unit part: it always falls back). Figures: energy.png (Fig. 4.8: E(t) of each
+    sample, the selected parts shaded), profiles.png (Fig. 4.9: n(y), u(y) of sample 0 over the
+    window), snapshot.png."""
+    from ..render import draw_snapshot
+    from .profiles import layer_profiles
+
+    p = _params(cfg, FRICTIONAL_DEFAULTS)
+    soft = p["soft_exception"]
+    if soft is None:
+        soft = mat.k_n <= SOFTEST_K_N * (1 + 1e-9)
+    ds = _open(store_path)
+    t0 = float(cfg.run.t_avg_start)
+    out = frictional_metrics(ds, mat.tau_c, mat.tau_w, t0, width=float(p["width"]),
+                             min_duration=float(p["min_duration"]), e_range=p["e_range"], method=p["method"],
+                             soft_exception=bool(soft), n_blocks=int(p["n_blocks"]))
+    t = ds["time"].values
+    e = ds["energy"].values
+    out["E_final"] = float(e[-1].mean())
+    out["t_end"] = float(t[-1])
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7, 4))
+    reps = ds.attrs.get("replicas") or []
+    for r in range(e.shape[1]):
+        seed = reps[r].get("seed") if r < len(reps) else None
+        line, = ax.plot(t, e[:, r], lw=0.9, label=f"sample {r + 1} (seed {seed})")
+        for part in out["parts"]:
+            if part["sample"] == r:
+                ax.axvspan(part["t_start"], part["t_end"], color=line.get_color(), alpha=0.15)
+    if p["e_range"] is not None:
+        for v in p["e_range"]:
+            ax.axhline(v, color="0.6", lw=0.6, ls="--")
+    ax.axvline(t0, color="k", lw=0.6, ls=":")
+    ax.set_xlabel("t")
+    ax.set_ylabel("kinetic energy per particle E(t)")
+    sel = ("steady parts shaded" if out["steady_selected"]
+           else "no steady part (width < %g over > %g): metrics over the whole window" % (p["width"], p["min_duration"]))
+    ax.set_title(f"Fig. 4.8: frictional flow, $k_n$ = {mat.k_n:.3g}; {sel}", fontsize=9)
+    ax.legend(frameon=False, fontsize=8)
+    fig.tight_layout()
+    fig.savefig(os.path.join(run_dir, "energy.png"), dpi=120)
+    plt.close(fig)
+    fig, ax = plt.subplots(figsize=(5, 5))
+    draw_snapshot(ds, snap=-1, ax=ax)
+    fig.tight_layout()
+    fig.savefig(os.path.join(run_dir, "snapshot.png"), dpi=120)
+    plt.close(fig)
+    try:
+        prof = layer_profiles(ds, t0, math.inf, origin="floor", replica=0, n_blocks=5)
+        _profiles_figure(prof, os.path.join(run_dir, "profiles.png"),
+                         f"Fig. 4.9: frictional flow, sample 1, $k_n$ = {mat.k_n:.3g}, "
+                         f"{prof.attrs['n_snapshots']} snapshots from t = {prof.attrs['t_first']:.4g}")
+        out.update(_profile_metrics(prof))
+    except ValueError as exc:
+        out["profiles_error"] = str(exc)
+    return out
+
+
+# ------------------------------------------------------------------ bouncing ball (4.2)
+def bouncing_ball(run_dir, store_path, cfg, mat) -> dict:
+    """Section 4.2 (eqs. 4.3-4.5, Appendix B): a disk hitting the flat floor at v0
+    (scenario.v0) under gravity g (scenario.g).
+
+    * ``n_c``: the number of collisions with the floor before it stays in contact (the store's
+      cumulative ``collisions_floor`` at the end; the impact at t = 0 counts), ``settled``: in
+      contact at the end (y < radius), ``t_settle``: the first output row at which the count
+      reached its final value (an upper bound, to output.every);
+    * ``e_w`` = ``mat.wall().e`` (Appendix B), ``v_c`` = :func:`warpgran.material.critical_impact_velocity`,
+      ``n_c_estimate`` = 1 + ceil(ln(v_c / v0) / ln e_w) (impacts at v0, e_w v0, ... until one
+      below v_c), ``log_law_slope`` = 1 / (2 ln(1/e_w)) = d n_c / d ln k_n (eq. 4.5);
+    * ``t_collapse_eq_4_3`` = 2 v0 / (g (1 - e_w)) as printed (v0 the first take-off speed), and
+      ``t_collapse_hard_sphere`` = 2 e_w v0 / (g (1 - e_w)), the hard ball's collapse time for
+      this start (first impact at t = 0 at speed v0, take-off at e_w v0);
+    * figure bounce.png: the height of the lowest point y - r (from y_tagged, resolved to
+      output.every) with the rows where a contact began marked, and the collision count against
+      the hard-sphere impact times (eq. 4.3).
+    """
+    ds = _open(store_path)
+    t = ds["time"].values
+    y = ds["y_tagged"].values
+    n_cum = ds["collisions_floor"].values.reshape(t.size, -1).sum(axis=1)
+    r = 0.5 * float(np.asarray(ds["diameter"].values)[0])
+    g = float(cfg.scenario.g)
+    v0 = abs(float(cfg.scenario.v0))
+    wall = mat.wall()
+    e_w = wall.e
+    n_c = int(round(n_cum[-1]))
+    settled = bool(y[-1] < r)
+    t_settle = float(t[int(np.flatnonzero(n_cum >= n_cum[-1])[0])])
+    v_c = _critical_impact_velocity(mat, g)
+    est = 1 + math.ceil(math.log(v_c / v0) / math.log(e_w)) if 0 < v_c < v0 else 1
+    out = {
+        "n_c": n_c, "settled": settled, "t_settle": t_settle, "e_w": e_w, "tau_w": wall.tau,
+        "v_c": v_c, "v0": v0, "n_c_estimate": int(est), "log_law_slope": log_law_slope_hard_sphere(e_w),
+        "t_collapse_eq_4_3": float(collapse_time_hard_sphere(v0, e_w, g)),
+        "t_collapse_hard_sphere": float(collapse_time_hard_sphere(e_w * v0, e_w, g)),
+        "t_end": float(t[-1]),
+    }
+    # the hard sphere's impact times: 0, then flights 2 e^k v0 / g
+    k = np.arange(0, max(n_c, est) + 5)
+    t_imp = np.concatenate([[0.0], np.cumsum(2.0 * e_w ** (k + 1) * v0 / g)])
+    plt = _plt()
+    fig, axes = plt.subplots(2, 1, figsize=(7, 5.5), sharex=True)
+    axes[0].plot(t, y - r, lw=0.8, color="C0", label="y - r (lowest point)")
+    began = np.flatnonzero(np.diff(n_cum) > 0) + 1
+    axes[0].plot(t[began], (y - r)[began], "v", ms=3, color="C3", label="contact began (row)")
+    axes[0].axhline(0.0, color="k", lw=0.5)
+    axes[0].set_ylabel("height")
+    axes[0].legend(frameon=False, fontsize=8)
+    axes[0].set_title(f"bouncing ball, $k_n$ = {mat.k_n:.3g}: {n_c} collisions, $v_c$ = {v_c:.3g}, "
+                      f"$e_w$ = {e_w:.4f}", fontsize=9)
+    axes[1].step(t, n_cum, where="post", color="C0", label="DEM (collisions_floor)")
+    axes[1].step(t_imp, np.arange(1, t_imp.size + 1), where="post", color="k", lw=0.7, ls="--",
+                 label="hard sphere (eq. 4.3)")
+    axes[1].axvline(out["t_collapse_hard_sphere"], color="0.6", lw=0.7, ls=":")
+    axes[1].set_ylim(0, max(n_c, est) * 1.3 + 1)
+    axes[1].set_xlabel("t")
+    axes[1].set_ylabel("collisions")
+    axes[1].legend(frameon=False, fontsize=8)
+    fig.tight_layout()
+    fig.savefig(os.path.join(run_dir, "bounce.png"), dpi=120)
+    plt.close(fig)
+    return out
+
+
+def _critical_impact_velocity(mat, g):
+    from ..material import critical_impact_velocity
+
+    return float(critical_impact_velocity(mat.k_n, mat.eta_n, g=g))
+
+
+# ------------------------------------------------------------------ IHS limit of a collision
+HS_COLLISION_DEFAULTS = {"k_n_list": [5e4, 5e5, 5e6], "n_angles": 35, "angle_max_deg": 85.0, "angles_deg": None,
+                         "spin": [0.0, 0.0], "v_rel": 1.0, "dt_fraction": 100.0, "margin_stick_deg": 1.0,
+                         "margin_slide_deg": 3.0}
+
+
+def hard_sphere_limit_collision(run_dir, store_path, cfg, mat) -> dict:
+    """Sections 3.2-3.3 and 4.1: the DEM binary collision against the inelastic-hard-sphere rule
+    (eqs. 3.9-3.15) as k_n grows with e_n, beta, mu held (the material's).
+
+    Runs :func:`warpgran.analysis.ihs.collision_angle_scan` at experiment.params.k_n_list and the
+    impact angles (``angles_deg``, or ``n_angles`` from 0 to ``angle_max_deg``), with the run's
+    integrator and dt = tau_c / dt_fraction, and writes ihs_angle_scan.png (post-collision
+    velocities vs angle) and ihs_convergence.png (the largest error vs k_n). Metrics, lists over
+    k_n_list: ``err_no_sliding`` (max over 0 < psi < pi - gamma_0 - margin of |DEM - IHS| / v,
+    centre and rim velocities), ``err_sliding_eff`` (psi > pi - gamma_0(mu_eff) + margin, against
+    the rule with mu_eff) and ``err_sliding`` (the same angles against the bare mu: a
+    k_n-independent offset), ``err_all_eff`` (all angles, mu_eff); ``mu_eff`` and
+    ``mu_eff_factor`` (:func:`warpgran.analysis.ihs.dem_sliding_friction_factor`); the slopes
+    d ln err / d ln k_n (``slope_no_sliding``: ~ -1/2, tau_c); and the stiffest k_n's errors as
+    scalars. The run itself (a head-on binary collision) adds the ``binary_collision`` metrics."""
+    from . import binary_collision
+    from . import ihs
+
+    p = _params(cfg, HS_COLLISION_DEFAULTS)
+    out = binary_collision(run_dir, store_path, cfg, mat)
+    if p["angles_deg"] is not None:
+        angles = np.radians(np.asarray(p["angles_deg"], float))
+    else:
+        angles = np.radians(np.linspace(0.0, float(p["angle_max_deg"]), int(p["n_angles"])))
+    k_list = [float(k) for k in p["k_n_list"]]
+    e_n, beta, mu = mat.e_n, mat.beta, mat.mu
+    scan = ihs.collision_angle_scan(k_list, angles, e_n, beta, mu, spin=tuple(p["spin"]), v_rel=float(p["v_rel"]),
+                                    integrator=str(cfg.integrator.name), dt_fraction=float(p["dt_fraction"]))
+    ihs.plot_collision_angle_scan(scan, os.path.join(run_dir, "ihs_angle_scan.png"))
+    factor = ihs.dem_sliding_friction_factor(e_n)
+    psi_stick = math.pi - float(scan["gamma_0"])
+    psi_slide = math.pi - float(ihs.gamma_0(e_n, beta, scan["mu_eff"]))
+    stick = (angles > 0) & (angles < psi_stick - math.radians(float(p["margin_stick_deg"])))
+    slide = angles > psi_slide + math.radians(float(p["margin_slide_deg"]))
+
+    def mx(a, sel):
+        return [float(v) for v in a[:, sel].max(axis=1)] if sel.any() else [math.nan] * len(k_list)
+
+    out.update({
+        "k_n_list": k_list, "angles_deg": np.degrees(angles).tolist(), "mu_eff": float(scan["mu_eff"]),
+        "mu_eff_factor": factor, "gamma_0": float(scan["gamma_0"]), "psi_stick_deg": math.degrees(psi_stick),
+        "n_angles_no_sliding": int(stick.sum()), "n_angles_sliding": int(slide.sum()),
+        "err_no_sliding": mx(scan["err"], stick), "err_sliding_eff": mx(scan["err_eff"], slide),
+        "err_sliding": mx(scan["err"], slide), "err_all_eff": mx(scan["err_eff"], np.ones_like(stick)),
+    })
+    for name in ("err_no_sliding", "err_sliding_eff", "err_sliding"):
+        vals = np.asarray(out[name], float)
+        out[name + "_stiffest"] = _finite_or_none(vals[-1])
+        ok = np.isfinite(vals) & (vals > 0)
+        out["slope_" + name[4:]] = (loglog_slope(np.asarray(k_list)[ok], vals[ok]).slope
+                                     if ok.sum() >= 2 else None)
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(5.5, 4))
+    kk = np.asarray(k_list)
+    for name, lab in (("err_no_sliding", "no sliding, vs IHS mu"), ("err_sliding_eff", "sliding, vs IHS mu_eff"),
+                      ("err_sliding", "sliding, vs IHS mu"), ("err_all_eff", "all angles, vs IHS mu_eff")):
+        ax.loglog(kk, np.asarray(out[name], float), "o-", ms=4, label=lab)
+    if np.isfinite(out["err_no_sliding"][0]):
+        ax.loglog(kk, out["err_no_sliding"][0] * np.sqrt(kk[0] / kk), "k:", lw=0.8, label=r"$\propto k_n^{-1/2}$")
+    ax.set_xlabel("$k_n$")
+    ax.set_ylabel("max |DEM - IHS| / v")
+    ax.set_title(f"e_n = {e_n:.3g}, beta = {beta:.3g}, mu = {mu:.3g} (mu_eff = {scan['mu_eff']:.4g})", fontsize=9)
+    ax.legend(frameon=False, fontsize=8)
+    fig.tight_layout()
+    fig.savefig(os.path.join(run_dir, "ihs_convergence.png"), dpi=120)
+    plt.close(fig)
+    return out
+
+
+ANALYSES = {
+    "single_particle": single_particle,
+    "collisional_flow": collisional_flow,
+    "frictional_flow": frictional_flow,
+    "bouncing_ball": bouncing_ball,
+    "hard_sphere_limit_collision": hard_sphere_limit_collision,
+}
