@@ -54,6 +54,28 @@ def _remove_empty_run_dir(run_dir: str) -> None:
         parent = os.path.dirname(parent)
 
 
+def _previous_job(run_dir: str, overrides: list) -> str:
+    """A multirun job directory from an earlier attempt of the same sweep: "complete" (skip it),
+    "resumable" (continue from its checkpoint) or "new". Refuses a directory that holds a run of
+    different parameters."""
+    from .run import CHECKPOINT, STORE
+    from .store import RunStore
+
+    store = os.path.join(run_dir, STORE)
+    if not os.path.isdir(store):
+        return "new"
+    attrs = RunStore.open(store, mode="r").attrs
+    before = [o for o in attrs.get("config", {}).get("overrides", []) if not o.startswith("hydra")]
+    if before != list(overrides):
+        raise ParameterError(
+            f"hydra.sweep.dir is reused with different parameters: job {run_dir} ran {before}, now {list(overrides)}; "
+            "allowed: the same sweep (to finish it) or a new sweep directory"
+        )
+    if attrs.get("status") == "complete" and os.path.exists(os.path.join(run_dir, "metrics.json")):
+        return "complete"
+    return "resumable" if os.path.exists(os.path.join(run_dir, CHECKPOINT)) else "new"
+
+
 def _write_status(run_dir: str, status: str, message: str) -> None:
     with open(os.path.join(run_dir, "status.json"), "w") as fh:
         json.dump({"status": status, "message": message}, fh, indent=1)
@@ -74,6 +96,19 @@ def main(cfg: DictConfig) -> float | None:
     try:
         if cfg.get("fail"):
             raise RuntimeError("this job fails on purpose (fail=true)")
+        if multirun:  # rerunning a sweep skips its completed jobs and finishes the others
+            prev = _previous_job(run_dir, cfg.overrides)
+            if prev == "complete":
+                log.info("job already complete in %s: skipped", run_dir)
+                metrics = json.load(open(os.path.join(run_dir, "metrics.json")))
+                _write_status(run_dir, "complete", "")
+                value = metrics.get("E", metrics.get("E_final"))
+                return float(value) if isinstance(value, (int, float)) else None
+            if prev == "resumable":
+                log.info("continuing the unfinished job in %s from its checkpoint", run_dir)
+                cfg.resume = run_dir
+            elif os.path.isdir(os.path.join(run_dir, "run.zarr")):
+                shutil.rmtree(os.path.join(run_dir, "run.zarr"))  # a store without a checkpoint: start over
         metrics = simulate(cfg, run_dir)
         _write_status(run_dir, "complete", "")
         log.info("done: %s", json.dumps({k: v for k, v in metrics.items() if not isinstance(v, (list, dict))}))

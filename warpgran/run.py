@@ -30,6 +30,10 @@ from .store import RunStore, StoreError
 
 log = logging.getLogger("warpgran")
 
+
+class OutputError(RuntimeError):
+    """The run's outputs could not be written (disk full, read-only directory)."""
+
 CHECKPOINT = "checkpoint.npz"
 STORE = "run.zarr"
 
@@ -142,7 +146,17 @@ def _simulate(cfg, run_dir: str, stop_after_rows: int | None = None) -> dict:
     n_every = max(1, int(round(cfg.output.every / sim.dt)))
     # snapshots every k rows (the snapshot cadence is rounded to a multiple of the row cadence)
     rows_per_snap = max(1, int(round(cfg.output.snapshot_every / cfg.output.every))) if cfg.output.snapshot_every > 0 else 0
-    os.makedirs(run_dir, exist_ok=True)
+    try:
+        os.makedirs(run_dir, exist_ok=True)
+        probe = os.path.join(run_dir, ".write_test")
+        with open(probe, "w") as fh:
+            fh.write("ok")
+        os.remove(probe)
+    except OSError as exc:
+        raise ParameterError(
+            f"output directory {run_dir!r} is not writable ({exc.strerror or exc}); allowed: a writable "
+            "directory with free space (set hydra.run.dir=... or free some space)"
+        ) from None
     store_path = os.path.join(run_dir, STORE)
     resolved = C.to_container(cfg)
 
@@ -258,6 +272,16 @@ def _simulate(cfg, run_dir: str, stop_after_rows: int | None = None) -> dict:
         store.flush(sim.step)
         store.set_status("failed", str(exc))
         raise
+    except OSError as exc:  # disk full, output directory gone read-only, ...
+        progress.close()
+        try:
+            store.set_status("failed", f"writing outputs failed: {exc}")
+        except OSError:
+            pass
+        raise OutputError(
+            f"writing outputs to {run_dir!r} failed at step {sim.step} ({exc.strerror or exc}); the store keeps "
+            f"its last flush and {CHECKPOINT} its last checkpoint: free space, then resume={run_dir}"
+        ) from exc
     progress.close()
     store.flush(sim.step)
     _save_checkpoint(run_dir, sim, store, {})

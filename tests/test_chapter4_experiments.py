@@ -1,0 +1,170 @@
+"""The chapter 4 experiments run end to end at the ci scale (issue 5): single_particle,
+collisional_flow, frictional_flow, bouncing_ball, hard_sphere_limit_collision.
+
+CPU, float64 (deterministic). Measured when these tolerances were fixed:
+
+* single_particle (t_end = 40, metrics over t >= 10): regimes at sin theta = 0.05 / 0.13 / 0.30
+  with the experiment's seed 2: A / B / C. Seeds 0-3 at 0.05 all give A; at 0.30 all C (growth
+  of the mean E between the first and last thirds 2.9 .. 7.2, threshold 1.5); at 0.13 seeds 2
+  and 3 give B (growth 1.03, 1.08; period of v_y 4.18, 4.21; thesis Delta t ~ 4), seeds 0 and 1
+  stop (A: a disk released with too little energy stops in regime B, thesis line 813).
+  Seed 2 at 0.13: E = 0.067, N_w = 4.1, t_w = 0.128, <v_x> = 0.242.
+* collisional_flow (t_end = 30, metrics over t >= 15), k_n = 4e5 and 1.6e6, seed 0:
+  N_c = 1.570 and 1.504 (ratio 0.958), t_c ratio 2.13 (tau_c ratio 2), t_c / (N_c tau_c) =
+  1.02 and 1.00. Across seeds this is NOT robust at the ci length: at t <= 30 the flow is still
+  spinning up from rest (E grows from ~0.5 to ~1.4) and episodes of lasting contact come and go,
+  so seeds 1, 2, 3 gave N_c ratios 0.64, 0.94, 1.34 and t_c ratios 2.9, 2.3, 0.9 (even over
+  20 <= t <= 60: N_c ratio 0.73 and 1.20). The test pins seed 0 (a deterministic trajectory; an
+  engine change that perturbs round-off changes it, and then the numbers must be re-measured);
+  the stiffness independence itself needs the quick or thesis scale (averages over 500-1500).
+* bouncing_ball (gear3, dt = tau_c/100, t_end = 10), k_n = 5e4, 4e5, 3.2e6: n_c = 19, 23, 27,
+  slope d n_c / d ln k_n = 1.92 against 1 / (2 ln(1/e_w)) = 1.99 (e_w = 0.778 on the flat floor).
+  Not chaotic: no seed.
+* frictional_flow (2 samples, t_end = 10): far too short for a 500-time-unit steady part, so the
+  analysis falls back to the whole window (flag checked); the bottom layer has ~10 disks.
+"""
+
+import json
+import math
+import os
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from warpgran import registry
+from warpgran.analysis import chapter4 as C4
+from warpgran.run import simulate
+
+
+def run(tmp_path, name, *over):
+    cfg = registry.compose(name, ["scale=ci", "output.progress=none", *over])
+    d = tmp_path / (name + "_" + "_".join(o.replace("=", "-").replace("/", "") for o in over))
+    m = simulate(cfg, str(d))
+    with open(d / "metrics.json") as fh:
+        assert json.load(fh)["status"] == "complete"
+    return m, d
+
+
+def figures(d, *names):
+    for n in names:
+        p = d / n
+        assert p.exists() and p.stat().st_size > 5_000, n
+
+
+# --------------------------------------------------------------------- single particle
+@pytest.mark.parametrize("sin_theta,expected", [(0.05, "A"), (0.13, "B"), (0.30, "C")])
+def test_single_particle_regimes(tmp_path, sin_theta, expected):
+    m, d = run(tmp_path, "single_particle", f"scenario.sin_theta={sin_theta}")
+    assert m["regime"] == expected, m
+    for k in ("E", "N_c", "N_w", "t_c", "t_w", "multi_c", "multi_w"):
+        assert k in m and k + "_err" in m
+    figures(d, "vy.png", "energy.png")
+    if expected == "A":
+        assert m["period_vy"] is None
+    if expected == "B":
+        # Fig. 4.2: Delta t ~ 4, one floor disk passed per period
+        assert 3.7 < m["period_vy"] < 4.7, m["period_vy"]
+        assert m["period_vy"] == pytest.approx(m["period_floor_disk"], rel=0.05)
+        assert 0.03 < m["E"] < 0.15 and m["N_c"] == 0.0 and m["N_w"] > 1.0
+        assert abs(m["regime_growth"] - 1.0) < 0.2
+        # Thesis 4.3.1: the disk bounces many times on each bump, then rolls on it
+        assert m["multi_w"] > 0 and m["t_w"] > 0.05
+    if expected == "C":
+        assert m["regime_growth"] > 1.5
+
+
+# --------------------------------------------------------------------- collisional flow
+@pytest.fixture(scope="module")
+def collisional(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("cf")
+    return {k: run(tmp, "collisional_flow", f"material.k_n={k}", "run.seed=0") for k in (4e5, 1.6e6)}
+
+
+def test_collisional_flow_writes_metrics_and_profiles(collisional):
+    m, d = collisional[4e5]
+    figures(d, "profiles.png", "energy.png", "snapshot.png")
+    assert m["profile_n_snapshots"] >= 10
+    y, n, u = (np.asarray(m[k]) for k in ("profile_y", "profile_n", "profile_u"))
+    assert y.size >= 3 and np.all(n >= 0) and np.all(np.isfinite(u))
+    # the disks per unit length: sum of n over the layers (width 1) times L is N = 50
+    assert np.sum(n) * 50.1 == pytest.approx(50.0, rel=0.02)
+    # the flow is faster away from the floor (fig. 4.6 b)
+    assert u[-1] > u[0]
+
+
+def test_collisional_flow_hard_sphere_limit(collisional):
+    a, b = collisional[4e5][0], collisional[1.6e6][0]
+    assert b["tau_c"] == pytest.approx(a["tau_c"] / 2, rel=1e-9)
+    # N_c roughly constant (measured ratio 0.958), t_c halves (measured 2.13)
+    assert b["N_c"] / a["N_c"] == pytest.approx(1.0, abs=0.3), (a["N_c"], b["N_c"])
+    assert a["t_c"] / b["t_c"] == pytest.approx(2.0, rel=0.2), (a["t_c"], b["t_c"])
+    # binary collisions: t_c ~ N_c tau_c (measured 1.02 and 1.00); multi_c -> 0
+    for m in (a, b):
+        assert m["t_c"] / (m["N_c"] * m["tau_c"]) == pytest.approx(1.0, abs=0.15)
+    assert abs(b["multi_c"]) < 0.1 * b["t_c"]
+
+
+# --------------------------------------------------------------------- frictional flow
+def test_frictional_flow_falls_back_and_selects_parts(tmp_path):
+    m, d = run(tmp_path, "frictional_flow")
+    figures(d, "energy.png", "profiles.png", "snapshot.png")
+    # ci (t_end = 10) is far shorter than one 500-time-unit steady part
+    assert m["steady_selected"] is False and m["fallback_whole_window"] is True and m["n_parts"] == 0
+    assert m["n_samples"] == 2 and len(m["sample_E_mean"]) == 2
+    assert 7 <= m["n_bottom"] <= 13, m["n_bottom"]  # one layer of disks 0.8-1.0 wide on L = 10.02
+    for k in ("E", "N_c", "N_w", "t_c", "t_w", "multi_c", "multi_w"):
+        assert math.isfinite(m[k]) and k + "_err" in m
+    # the selection path on the same store, with a part length the short run can hold
+    ds = xr.open_zarr(str(d / "run.zarr"), consolidated=False)
+    s = C4.frictional_metrics(ds, m_tau(ds, "tau_c"), m_tau(ds, "tau_w"), 5.0, width=1.0, min_duration=2.0,
+                              e_range=None)
+    assert s["steady_selected"] and s["n_parts"] >= 1
+    for p in s["parts"]:
+        assert p["t_end"] - p["t_start"] > 2.0 and p["sample"] in (0, 1) and p["n_bottom"] >= 1
+    # the disks at rest on the floor touch it all the time (t_w per bottom-layer disk)
+    assert s["N_w"] > 0 and s["t_w"] > 0.3
+    none = C4.frictional_metrics(ds, m_tau(ds, "tau_c"), m_tau(ds, "tau_w"), 5.0, e_range=(100.0, 200.0),
+                                 min_duration=2.0, width=10.0)
+    assert none["fallback_whole_window"] and none["N_w"] == pytest.approx(m["N_w"])
+
+
+def m_tau(ds, name):
+    return float(ds.attrs["material"][name])
+
+
+# --------------------------------------------------------------------- bouncing ball
+def test_bouncing_ball_log_law(tmp_path):
+    ks = (5e4, 4e5, 3.2e6)
+    ms = []
+    for k in ks:
+        m, d = run(tmp_path, "bouncing_ball", f"material.k_n={k}")
+        assert m["settled"], m
+        ms.append(m)
+    figures(d, "bounce.png")
+    n = [m["n_c"] for m in ms]
+    assert n[0] < n[1] < n[2], n
+    fit = C4.fit_log_law(ks, n)
+    pred = ms[0]["log_law_slope"]
+    assert pred == pytest.approx(1.0 / (2 * math.log(1 / ms[0]["e_w"])))
+    assert fit.slope == pytest.approx(pred, rel=0.2), (n, fit, pred)  # measured 1.92 vs 1.99
+    # v_c ~ 1/sqrt(k_n) (Appendix B); the soft ball settles near the hard ball's collapse time
+    assert ms[2]["v_c"] / ms[0]["v_c"] == pytest.approx(math.sqrt(ks[0] / ks[2]), rel=0.1)
+    for m in ms:
+        assert m["t_collapse_eq_4_3"] == pytest.approx(2 * m["v0"] / (1 - m["e_w"]))
+        assert abs(m["t_settle"] - m["t_collapse_hard_sphere"]) < 0.5, m
+        assert abs(m["n_c"] - m["n_c_estimate"]) <= 5
+
+
+# --------------------------------------------------------------------- IHS oracle
+def test_hard_sphere_limit_collision(tmp_path):
+    m, d = run(tmp_path, "hard_sphere_limit_collision")
+    figures(d, "ihs_angle_scan.png", "ihs_convergence.png")
+    assert m["k_n_list"] == [5e4, 5e5, 5e6]
+    e_stick, e_slide, e_bare = (np.asarray(m[k]) for k in ("err_no_sliding", "err_sliding_eff", "err_sliding"))
+    assert np.all(np.diff(e_stick) < 0) and np.all(np.diff(e_slide) < 0)
+    assert -0.6 < m["slope_no_sliding"] < -0.4  # ~ tau_c ~ k_n^(-1/2)
+    assert e_stick[-1] < 3e-4 and e_slide[-1] < 6e-4
+    assert 1e-3 < e_bare[-1] < 1.2e-2  # against the bare mu the limit keeps an offset
+    assert m["mu_eff_factor"] == pytest.approx(1.0214, abs=1e-4)
+    assert m["e_n_rel_error"] == pytest.approx(0.0, abs=1e-3)
