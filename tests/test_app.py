@@ -85,7 +85,7 @@ def test_ci_run_writes_a_labelled_store(ci_run):
                     "contact_steps_floor": ("time", "replica"), "density": ("time", "replica", "xbin"),
                     "x": ("snap", "disk"), "omega": ("snap", "disk"), "diameter": ("disk",)}.items():
         assert ds[v].dims == dims
-    assert ds.sizes["disk"] == 50 and ds.sizes["time"] == 61 and ds.sizes["snap"] == 4
+    assert ds.sizes["disk"] == 50 and ds.sizes["time"] == 61 and ds.sizes["snap"] == 61
     np.testing.assert_allclose(ds["time"].values[-1], 30.0, atol=1e-3)
     # density integrates to N along the slope
     np.testing.assert_allclose((ds["density"].isel(time=-1).sum("xbin") * ds.attrs["bin_width"]).values, 50)

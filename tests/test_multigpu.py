@@ -42,7 +42,7 @@ def test_multigpu_device_assignment(tmp_path, n_gpus, n_jobs, workers):
     assert wall < (n_jobs / n_gpus) * hold + 10.0
 
 
-def test_multigpu_slot_released_when_a_job_dies(tmp_path):
+def test_multigpu_slot_released_when_a_job_dies(tmp_path, monkeypatch):
     """A killed job's lock goes with its process: the GPU is free again at once."""
     ctx = mp.get_context("spawn")
     p = ctx.Process(target=_job, args=((str(tmp_path), 1, 30.0),))
@@ -54,8 +54,12 @@ def test_multigpu_slot_released_when_a_job_dies(tmp_path):
         time.sleep(0.05)
     p.kill()
     p.join()
-    dev, t0, t1 = _job((str(tmp_path), 1, 0.0))
-    assert dev == "cuda:0"
+    monkeypatch.setenv("WARPGRAN_FAKE_GPUS", "1")
+    monkeypatch.setenv("WARPGRAN_LOCK_DIR", str(tmp_path))
+    from warpgran.devices import gpu_slot
+
+    with gpu_slot(timeout_s=5.0) as dev:
+        assert dev == "cuda:0"
 
 
 def test_multigpu_no_gpu_is_a_clear_error(monkeypatch):

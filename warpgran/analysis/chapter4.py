@@ -12,6 +12,13 @@ an engine trace. Units are the thesis' (sigma = m = g = 1).
   the inelastic collapse under gravity (section 4.2, eqs. 4.3-4.5).
 * :func:`loglog_slope`: y ~ x^p with the standard error of p (N_c ~ k_n^0.4, Fig. 4.10 b;
   t_c ~ 1/sqrt(k_n), Fig. 4.5 c).
+* :func:`frictional_metrics`: section 4.3.3's averages over the selected steady parts of each
+  sample, N_w and t_w per particle of the bottom layer.
+
+The experiments' analyses (``ANALYSES``, run by :func:`warpgran.analysis.run_analysis` after a
+run; each ``fn(run_dir, store_path, cfg, mat) -> metrics``): :func:`single_particle`,
+:func:`collisional_flow`, :func:`frictional_flow`, :func:`bouncing_ball`,
+:func:`hard_sphere_limit_collision`.
 """
 
 from __future__ import annotations
@@ -37,6 +44,12 @@ __all__ = [
     "LogFit",
     "fit_log_law",
     "loglog_slope",
+    "frictional_metrics",
+    "single_particle",
+    "collisional_flow",
+    "frictional_flow",
+    "bouncing_ball",
+    "hard_sphere_limit_collision",
 ]
 
 

@@ -64,7 +64,10 @@ SCALE_DEFAULTS = {
 COMMON_DEFAULTS = {
     "device": "cpu", "seed": 0,
     # the materials: Table 6.1 springs (e_n = beta = 0.7, k_n = 5e4); the collision uses mu = 100
-    "e_n": 0.7, "beta": 0.7, "k_n": 5.0e4, "mu": 0.5, "collision_mu": 100.0, "collision_spin": 0.4,
+    "e_n": 0.7, "beta": 0.7, "k_n": 5.0e4, "mu": 0.5, "collision_mu": 100.0,
+    # beta: a stiffer contact (k_n x 100) so that the normal turns little during the contact
+    # (eq. 3.23 assumes a fixed normal; at k_n = 5e4 the turn alone makes beta 0.2% low)
+    "beta_k_n": 5.0e6, "collision_spin": 2.0,
     # the flow
     "n_flowing": 50, "n_s": 50, "sin_theta": 0.45,
     # the elastic gas (packing fraction 0.4)
@@ -105,10 +108,12 @@ def _rel(s, n, t):
 
 
 def collision(integrator: str, precision: str, fraction: float, phase: float, mat: M.Material,
-              spin: float = 0.4, device: str = "cpu") -> dict:
-    """One binary collision (v_rel = 1, spin on disk 0) whose contact starts at ``phase`` of a step.
+              spin: float = 0.0, device: str = "cpu") -> dict:
+    """One binary collision (v_rel = 1 along x, spin on disk 0) whose contact starts at ``phase``
+    of a step (gap = 0.01 + phase dt).
 
-    Returns the relative errors of e_n (normal), beta (tangential, no sliding) and of the contact
+    Returns the relative errors of e_n (normal velocity along the final normal), beta
+    (tangential velocity of the contact point; only meaningful with spin) and of the contact
     duration (zero crossings of the overlap, interpolated linearly between steps).
     """
     dt = mat.tau_c / fraction
@@ -132,7 +137,8 @@ def collision(integrator: str, precision: str, fraction: float, phase: float, ma
             if cond(cur):
                 return prev_t - prev * (sim.time - prev_t) / (cur - prev)
             prev_t, prev = sim.time, cur
-        raise SimulationError("no zero crossing of the overlap found")
+        raise SimulationError(f"no zero crossing of the overlap within {limit} steps (float32 positions that "
+                              "cannot resolve one step's displacement stall)")
 
     # bulk to just before the contact, step through its start, bulk to near its end, step through
     sim.run(max(0, int(gap / dt) - 2))
@@ -145,22 +151,40 @@ def collision(integrator: str, precision: str, fraction: float, phase: float, ma
     vn1, vt1 = _rel(s1, n1, t1v)
     return {
         "e_n": -vn1 / vn0 / mat.e_n - 1.0,
-        "beta": (-vt1 / vt0) / mat.beta - 1.0,
+        "beta": (-vt1 / vt0) / mat.beta - 1.0 if vt0 != 0 else float("nan"),
         "tau_c": (t_end - t_start) / mat.tau_c - 1.0,
     }
 
 
-def collision_errors(integrator, precision, fraction, mat, phases, spin=0.4, device="cpu") -> dict:
+def failure_text(ce, phases) -> str:
+    bad = [k for k in ("e_n", "beta", "tau_c") if not math.isfinite(ce[f"{k}_err_mean"])]
+    return f"{'/'.join(bad)} not measured: no zero crossing of the overlap (positions stall)"
+
+
+def collision_errors(integrator, precision, fraction, mat, phases, beta_mat=None, spin=2.0, device="cpu") -> dict:
+    """Signed mean and worst (largest |.|) relative errors over the phases: e_n and tau_c from a
+    head-on collision without spin (``mat``), beta from one with ``spin`` on disk 0 (``beta_mat``,
+    default ``mat``; mu must be large enough never to slide)."""
     errs = {"e_n": [], "beta": [], "tau_c": []}
+    failures = []
     for ph in phases:
-        r = collision(integrator, precision, fraction, float(ph), mat, spin=spin, device=device)
-        for k in errs:
-            errs[k].append(r[k])
-    out = {}
+        try:
+            r = collision(integrator, precision, fraction, float(ph), mat, spin=0.0, device=device)
+            errs["e_n"].append(r["e_n"])
+            errs["tau_c"].append(r["tau_c"])
+        except SimulationError as exc:
+            failures.append(f"head-on collision at phase {ph:.3f}: {exc}")
+        try:
+            r = collision(integrator, precision, fraction, float(ph), beta_mat or mat, spin=spin, device=device)
+            errs["beta"].append(r["beta"])
+        except SimulationError as exc:
+            failures.append(f"beta collision at phase {ph:.3f}: {exc}")
+    out = {"failure": failures[0] if failures else ""}
     for k, v in errs.items():
-        v = np.asarray(v)
-        out[f"{k}_err_mean"] = float(v.mean())
-        out[f"{k}_err_worst"] = float(v[np.argmax(np.abs(v))])
+        v = np.asarray(v, dtype=float)
+        ok = len(v) == len(phases) and np.all(np.isfinite(v))
+        out[f"{k}_err_mean"] = float(v.mean()) if ok else float("nan")
+        out[f"{k}_err_worst"] = float(v[np.argmax(np.abs(v))]) if ok else float("nan")
     return out
 
 
@@ -234,6 +258,7 @@ def study(p: dict, out_dir: str | None = None) -> tuple[list[dict], dict]:
     plot to ``out_dir`` if given. Returns (rows, summary)."""
     t_all = time.perf_counter()
     coll_mat = M.from_restitution(float(p["e_n"]), float(p["beta"]), float(p["k_n"]), float(p["collision_mu"]))
+    beta_mat = M.from_restitution(float(p["e_n"]), float(p["beta"]), float(p["beta_k_n"]), float(p["collision_mu"]))
     flow_mat = M.from_restitution(float(p["e_n"]), float(p["beta"]), float(p["k_n"]), float(p["mu"]))
     phases = np.random.default_rng(int(p["seed"]) + 7).random(int(p["phases"]))
     dev = str(p["device"])
@@ -266,11 +291,11 @@ def study(p: dict, out_dir: str | None = None) -> tuple[list[dict], dict]:
                        "dt": flow_mat.tau_c / frac, "is_reference": False, "failure": ""}
                 for c in COLUMNS:
                     row.setdefault(c, float("nan"))
-                try:
-                    row.update(collision_errors(integ, prec, frac, coll_mat, phases, spin=float(p["collision_spin"]),
-                                                device=dev))
-                except SimulationError as exc:
-                    row["failure"] += f"collision: {exc}; "
+                ce = collision_errors(integ, prec, frac, coll_mat, phases, beta_mat=beta_mat,
+                                      spin=float(p["collision_spin"]), device=dev)
+                if ce.pop("failure"):
+                    row["failure"] += f"collision: {failure_text(ce, phases)}; "
+                row.update(ce)
                 try:
                     if integ == "gear3" and prec == "float64" and frac == ref_frac:
                         row.update(ref)
@@ -295,7 +320,7 @@ def study(p: dict, out_dir: str | None = None) -> tuple[list[dict], dict]:
         "params": {k: (list(v) if isinstance(v, (list, tuple)) else v) for k, v in p.items()},
         "device": dev_label,
         "reference": {"integrator": "gear3", "precision": "float64", "dt_over_tau_c": 1.0 / ref_frac, **ref},
-        "collision_material": coll_mat.describe(), "flow_material": flow_mat.describe(),
+        "collision_material": coll_mat.describe(), "beta_material": beta_mat.describe(), "flow_material": flow_mat.describe(),
         "phases": [float(x) for x in phases], "wall_s": time.perf_counter() - t_all,
         "recommended": recommend(rows),
     }
