@@ -219,3 +219,13 @@ def test_memory_is_flat_over_a_long_run():
         sim.run(2000)
         sim.observables()
     assert rss_mb() - before < 5.0
+
+
+def test_float32_that_cannot_resolve_a_step_is_refused(tmp_path):
+    with pytest.raises(ParameterError, match=r"precision = 'float32' is invalid for this scene: .* x = 1002 .* spaced 6.1e-05"):
+        simulate(registry.compose("clustering", ["scale=thesis", "run.device=cpu", "run.precision=float32"]),
+                 str(tmp_path / "f32"))
+    assert not (tmp_path / "f32").exists()
+    # short boxes are fine, and the refusal can be overridden to measure the damage
+    Simulation(S.slope(10, 0.45, floor="bumpy", n_s=50), TABLE_6_1, precision="float32")
+    Simulation(S.slope(10, 0.45, floor="bumpy", n_s=1000), TABLE_6_1, precision="float32", allow_coarse_float32=True)

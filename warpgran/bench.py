@@ -71,7 +71,10 @@ def run_warpgran(name, device, precision, integrator, steps, warmup, n=None, see
 
     sc = build_scene(name, seed=seed, n=n)
     t0 = time.perf_counter()
-    sim = Simulation(sc, TABLE_6_1, integrator=integrator, dt=1e-4, device=device, precision=precision)
+    # speed only: float32 on long boxes is allowed here although its positions cannot resolve a
+    # step there (the engine refuses it for real runs, see docs/performance.md)
+    sim = Simulation(sc, TABLE_6_1, integrator=integrator, dt=1e-4, device=device, precision=precision,
+                     allow_coarse_float32=True)
     setup_s = time.perf_counter() - t0
     t0 = time.perf_counter()
     sim.run(warmup)

@@ -89,6 +89,7 @@ class RunConf:
     seed: int = 0
     device: str = "cpu"
     precision: str = "float64"
+    allow_coarse_float32: bool = False  # float32 where its positions cannot resolve a step (measured, not advised)
     replicas: int = 1  # independent copies with seeds seed, seed+1, ... in one batch
     block: int = 100
     # stop before t_end: "none", or "phase_decided" (every replica accelerated, E > e_accelerated,
@@ -274,6 +275,7 @@ def build(cfg):
     kwargs = dict(
         integrator=integ.name, dt=run.dt, device=run.device, precision=run.precision, sliding=integ.sliding,
         skin=float(integ.skin), block=int(run.block), force_dt=bool(run.force_dt),
+        allow_coarse_float32=bool(run.get("allow_coarse_float32", False)),
     )
     return scene, mat, kwargs
 

@@ -108,6 +108,7 @@ class Simulation:
         tangential: bool | None = None,
         contact_capacity: int | None = None,
         use_graph: bool = True,
+        allow_coarse_float32: bool = False,
     ):
         self.scene = scene
         mats = list(material) if isinstance(material, (list, tuple)) else [material] * scene.n_replicas
@@ -142,6 +143,8 @@ class Simulation:
                 f"dt = {self.dt:.4g} is invalid: allowed range is dt <= {max_dt_fraction} * min(tau_c, tau_w) = "
                 f"{max_dt_fraction * tau_min:.4g} (the thesis uses tau_c/100); pass force_dt=True to override"
             )
+        if precision == "float32" and not allow_coarse_float32:
+            self._check_float32_resolution(scene, self.dt)
         try:
             self.device = wp.get_device(device)
         except Exception as exc:  # noqa: BLE001 - Warp raises several kinds
@@ -166,6 +169,26 @@ class Simulation:
         self._graph_steps = 0
         self.wall_time = 0.0
         self._prime()
+
+    #: float32 positions must resolve a step: their spacing near the far end of the box must stay
+    #: below this fraction of sqrt(g sigma) dt, the distance a disk at the gravitational speed
+    #: scale moves in one step (WARP_NOTES: at x ~ 1000 a float32 step is rounded away entirely).
+    FLOAT32_MAX_SPACING_FRACTION = 0.05
+
+    @classmethod
+    def _check_float32_resolution(cls, scene, dt: float) -> None:
+        extent = max(scene.L, scene.Ly or 0.0, float(np.abs(scene.x).max()))
+        spacing = float(np.spacing(np.float32(extent)))
+        step = 1.0 * dt  # sqrt(g sigma) = 1 in these units
+        if spacing > cls.FLOAT32_MAX_SPACING_FRACTION * step:
+            lim = 2.0 ** (np.floor(np.log2(cls.FLOAT32_MAX_SPACING_FRACTION * step / np.spacing(np.float32(1.0)))) + 1)
+            raise ParameterError(
+                f"precision = 'float32' is invalid for this scene: float32 positions near x = {extent:.4g} are "
+                f"spaced {spacing:.2g}, {spacing / step:.0%} of the distance a disk at speed sqrt(g sigma) moves in "
+                f"one step (dt = {dt:.3g}), so steps are rounded away; allowed: float64, or float32 with box "
+                f"lengths below {lim:.4g} at this dt (spacing under {cls.FLOAT32_MAX_SPACING_FRACTION:.0%} of a step); "
+                "allow_coarse_float32=True overrides"
+            )
 
     # ------------------------------------------------------------------ set-up
     def _arr(self, a, dtype):

@@ -5,5 +5,6 @@ t_avg_start: 0.0
 seed: 0
 device: cpu
 precision: float64
+allow_coarse_float32: false
 replicas: 1
 block: 100
