@@ -14,7 +14,7 @@ experiment:
   description: flow profiles of the uniform collisional flow and the micropolar-fluid fit
   thesis: chapter 5, section 5.3, figure 5.2
   analysis: micropolar_profile
-  params: {t_min: 1000.0, t_max: 1500.0, layer_width: 1.0, n_blocks: 5}
+  params: {t_min: 1000.0, t_max: 1500.0, layer_width: 1.0, n_blocks: 5, y_max: 12.0}
 
 run:
   dt: 1.0e-4

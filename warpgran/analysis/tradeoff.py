@@ -332,25 +332,34 @@ def study(p: dict, out_dir: str | None = None) -> tuple[list[dict], dict]:
     return rows, summary
 
 
-def recommend(rows: list[dict], e_n_tol: float = 1e-3, drift_tol: float = 1e-3) -> dict:
-    """The cheapest configuration per scene meeting the tolerances (float64 only where float32
-    fails them): collisions (worst |e_n|, |beta|, |tau_c| errors < e_n_tol), the flow (worst |e_n|
-    error < 1e-2 and E, N_c within 2 sigma of the reference), the elastic gas (drift < drift_tol)."""
+def recommend(rows: list[dict], tol: float = 1e-3, drift_tol: float = 1e-4) -> dict:
+    """The cheapest configuration (wall s per unit time) per scene that meets:
+
+    - binary_collision: worst |error| of e_n, beta and tau_c over the phases < ``tol``;
+    - collisional_flow: float64 (float32 cannot resolve a step far from the origin, see
+      tests/test_extremes.py), worst |e_n error| < ``tol``, and E and N_c within 2 sigma of the
+      reference (or the reference itself);
+    - elastic_gas: largest energy drift < ``drift_tol``.
+    """
+    def fin(x):
+        x = float(x)
+        return x if math.isfinite(x) else math.inf
+
     def cheapest(ok):
-        good = [r for r in rows if not r["failure"] and ok(r) and math.isfinite(r["wall_s_per_time"])]
+        good = [r for r in rows if ok(r) and math.isfinite(fin(r["wall_s_per_time"]))]
         if not good:
             return None
-        r = min(good, key=lambda r: r["wall_s_per_time"])
-        return {"integrator": r["integrator"], "precision": r["precision"], "dt_over_tau_c": r["dt_over_tau_c"],
-                "wall_s_per_time": r["wall_s_per_time"]}
+        r = min(good, key=lambda r: fin(r["wall_s_per_time"]))
+        return {"integrator": r["integrator"], "precision": r["precision"],
+                "dt_over_tau_c": float(r["dt_over_tau_c"]), "wall_s_per_time": float(r["wall_s_per_time"])}
 
-    def fin(x):
-        return x if isinstance(x, float) and math.isfinite(x) else math.inf
+    def is_ref(r):
+        return r["is_reference"] in (True, "True")
 
     coll = lambda r: max(abs(fin(r["e_n_err_worst"])), abs(fin(r["beta_err_worst"])),  # noqa: E731
-                         abs(fin(r["tau_c_err_worst"]))) < e_n_tol
-    flow = lambda r: (abs(fin(r["e_n_err_worst"])) < 1e-2 and (r["is_reference"] or (  # noqa: E731
-        abs(fin(r["E_z"])) < 2 and abs(fin(r["N_c_z"])) < 2)))
+                         abs(fin(r["tau_c_err_worst"]))) < tol
+    flow = lambda r: (r["precision"] == "float64" and abs(fin(r["e_n_err_worst"])) < tol and  # noqa: E731
+                      (is_ref(r) or (abs(fin(r["E_z"])) < 2 and abs(fin(r["N_c_z"])) < 2)))
     gas = lambda r: fin(r["gas_drift_max"]) < drift_tol  # noqa: E731
     return {"binary_collision": cheapest(coll), "collisional_flow": cheapest(flow), "elastic_gas": cheapest(gas)}
 
