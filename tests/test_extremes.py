@@ -187,37 +187,35 @@ def test_dense_packing_stays_at_rest(mu, sin_theta):
 # ----------------------------------------------------------------------------- float32 far out
 def _long_slope_dx(precision, steps=3000):
     sc = S.slope(1000, 0.45, floor="bumpy", n_s=1000)
-    sim = Simulation(sc, M.TABLE_6_1, integrator="gear3", precision=precision)
+    kw = {"allow_coarse_float32": True} if precision == "float32" else {}
+    sim = Simulation(sc, M.TABLE_6_1, integrator="gear3", precision=precision, **kw)
     x0 = sim.state()["x"][:, 0].copy()
     sim.run(steps)
     return sc, sim.state()["x"][:, 0] - x0
 
 
 def test_float32_cannot_resolve_a_step_far_from_the_origin():
-    """The measurement behind the xfail below: the 1000-diameter slope from rest, 3000 steps of
+    """The measurement behind the refusal below: the 1000-diameter slope from rest, 3000 steps of
     dt = tau_c/100 = 1e-4 (t = 0.3, free fall: dx = 0.45 t^2/2 = 0.0203). float64 gives 0.0202 for
-    every disk; in float32 the disks at x > 512 do not move along x at all (dx = 0: a step's
-    displacement 0.45 t dt <= 1.35e-5 is below half the float32 spacing 6.1e-5), while those at
-    x < 16 move as in float64 (0.01988)."""
+    every disk; in float32 (forced) the disks at x > 512 do not move along x at all (dx = 0: a
+    step's displacement 0.45 t dt <= 1.35e-5 is below half the float32 spacing 6.1e-5), while
+    those at x < 16 move as in float64 (0.01988)."""
     sc, dx64 = _long_slope_dx("float64")
-    try:
-        _, dx32 = _long_slope_dx("float32")
-    except ParameterError:
-        pytest.skip("float32 is refused for this scene (as it should be)")
+    _, dx32 = _long_slope_dx("float32")
     far, near = sc.x[:, 0] > 512, sc.x[:, 0] < 16
     assert dx64[far].mean() == pytest.approx(0.45 * 0.3**2 / 2, rel=0.01)
     assert np.abs(dx32[far]).max() < 0.1 * dx64[far].mean()
     assert dx32[near].mean() == pytest.approx(dx64[near].mean(), rel=1e-3)
 
 
-@pytest.mark.xfail(strict=True, reason="engine defect (issue 8): float32 is accepted for a 1000-diameter slope "
-                   "whose positions (x ~ 1000, float32 spacing 6.1e-5) cannot resolve one step's displacement "
-                   "(|v| dt ~ 5e-5): far disks stall; Simulation must refuse it with a ParameterError")
 def test_float32_refused_where_positions_cannot_resolve_a_step():
+    """warpgran refuses float32 for the 1000-diameter slope (ParameterError naming precision and
+    the reason); float64 and a short box in float32 are accepted."""
     sc = S.slope(1000, 0.45, floor="bumpy", n_s=1000)
     with pytest.raises(ParameterError, match="precision") as exc:
         Simulation(sc, M.TABLE_6_1, integrator="gear3", precision="float32")
-    assert "resolve" in str(exc.value) or "spacing" in str(exc.value)
+    assert "spac" in str(exc.value) and "step" in str(exc.value)
+    Simulation(S.slope(10, 0.45, floor="bumpy", n_s=10), M.TABLE_6_1, integrator="gear3", precision="float32")
 
 
 # ----------------------------------------------------------------------------- runaway and NaN

@@ -308,205 +308,40 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
 
     # --------------------------------------------------------------- contacts
     @func
-    def force_one(
-        i: int,
-        # Model:
-        radius: wp.array(dtype=real),
-        mass: wp.array(dtype=real),
-        replica: wp.array(dtype=wp.int32),
-        rep_kn: wp.array(dtype=real),
-        rep_etan: wp.array(dtype=real),
-        rep_kt: wp.array(dtype=real),
-        rep_etat: wp.array(dtype=real),
-        rep_mu: wp.array(dtype=real),
-        L: real,
-        Ly: real,
-        floor_n: int,
-        floor_spacing: real,
-        floor_radius: real,
-        floor_mass: real,
-        dt: real,
-        lead: real,
-        commit: int,
-        K: int,
-        # State in:
-        x: wp.array(dtype=vec2),
-        v: wp.array(dtype=vec2),
-        w: wp.array(dtype=real),
-        step: wp.array(dtype=wp.int64),
-        nbr: wp.array(dtype=wp.int32),
-        nbr_count: wp.array(dtype=wp.int32),
-        max_nbr: int,
-        # contacts (both buffers), in and out:
+    def slot_lookup(c_partner: wp.array(dtype=wp.int32), c_ut: wp.array(dtype=real), old: int, n_old: int, code: int):
+        """(found, U) of the contact with partner ``code`` in a disk's old slots."""
+        found = int(0)
+        ut = real(0.0)
+        for s in range(n_old):
+            if c_partner[old + s] == code:
+                found = 1
+                if wp.static(TANG):
+                    ut = c_ut[old + s]
+                break
+        return found, ut
+
+    @func
+    def slot_store(
         c_partner: wp.array(dtype=wp.int32),
         c_ut: wp.array(dtype=real),
-        c_count: wp.array(dtype=wp.int32),
-        # outputs:
-        f: wp.array(dtype=vec2),
-        tau: wp.array(dtype=real),
-        obs_pp_steps: wp.array(dtype=wp.int64),
-        obs_fl_steps: wp.array(dtype=wp.int64),
-        obs_multi_steps: wp.array(dtype=wp.int64),
-        obs_pp_begun: wp.array(dtype=wp.int64),
-        obs_fl_begun: wp.array(dtype=wp.int64),
+        new: int,
+        n_new: int,
+        K: int,
+        code: int,
+        ut: real,
         errors: wp.array(dtype=wp.int32),
+        i: int,
     ):
-        """Gather the contact forces and torques on disk i (eqs. 3.1-3.7) and carry u_t."""
-        n_all = x.shape[0]
-        par = int(step[0] % wp.int64(2))
-        old = (par * n_all + i) * K
-        new = ((1 - par) * n_all + i) * K
-        n_old = c_count[par * n_all + i]
-        xi = x[i]
-        vi = v[i]
-        ri = radius[i]
-        mi = mass[i]
-        wi = w[i]
-        rep = replica[i]
-        k_n = rep_kn[rep]
-        eta_n = rep_etan[rep]
-        k_t = rep_kt[rep]
-        eta_t = rep_etat[rep]
-        mu = rep_mu[rep]
-        fi = vec2(ZERO, ZERO)
-        ti = real(0.0)
-        n_new = int(0)
-        n_pp = int(0)
-        n_fl = int(0)
-        began_pp = int(0)
-        began_fl = int(0)
-        for q in range(nbr_count[i]):
-            j = nbr[i * max_nbr + q]
-            d = min_image(xi - x[j], L, Ly)
-            rj = radius[j]
-            rs = ri + rj
-            d2 = wp.dot(d, d)
-            if d2 < rs * rs:
-                if d2 == real(0.0):
-                    wp.atomic_add(errors, ERR_COINCIDENT, 1)
-                    errors[N_ERRORS + ERR_COINCIDENT] = i
-                    continue
-                dist = wp.sqrt(d2)
-                nrm = d / dist
-                mj = mass[j]
-                m2 = real(2.0) * (mi * mj) / (mi + mj)
-                ut = real(0.0)
-                found = int(0)
-                for s in range(n_old):
-                    if c_partner[old + s] == j:
-                        found = 1
-                        if wp.static(TANG):
-                            ut = c_ut[old + s]
-                        break
-                delta = rs - dist
-                ai = ri - real(0.5) * delta
-                aj = rj - real(0.5) * delta
-                fc, ft, ut_new = contact_law(
-                    nrm, delta, vi - v[j], ai * wi + aj * w[j], m2,
-                    k_n, eta_n, k_t, eta_t, mu, ut, dt, lead,
-                )
-                fi = fi + fc
-                ti = ti - ai * ft
-                if n_new < K:
-                    c_partner[new + n_new] = j
-                    if wp.static(TANG):
-                        c_ut[new + n_new] = ut_new
-                    n_new += 1
-                else:
-                    wp.atomic_add(errors, ERR_CONTACT_OVERFLOW, 1)
-                    errors[N_ERRORS + ERR_CONTACT_OVERFLOW] = i
-                n_pp += 1
-                if found == 0:
-                    began_pp += 1
-
-        if wp.static(FLOOR == FLOOR_FLAT):
-            if xi[1] < ri:
-                ut = real(0.0)
-                found = int(0)
-                for s in range(n_old):
-                    if c_partner[old + s] == PARTNER_FLAT:
-                        found = 1
-                        if wp.static(TANG):
-                            ut = c_ut[old + s]
-                        break
-                # flat floor: 2M replaced by m (section 4.3.2, footnote 2)
-                ai = real(0.5) * (ri + xi[1])  # r_i - delta/2
-                fc, ft, ut_new = contact_law(
-                    vec2(ZERO, real(1.0)), ri - xi[1], vi, ai * wi, mi,
-                    k_n, eta_n, k_t, eta_t, mu, ut, dt, lead,
-                )
-                fi = fi + fc
-                ti = ti - ai * ft
-                if n_new < K:
-                    c_partner[new + n_new] = PARTNER_FLAT
-                    if wp.static(TANG):
-                        c_ut[new + n_new] = ut_new
-                    n_new += 1
-                else:
-                    wp.atomic_add(errors, ERR_CONTACT_OVERFLOW, 1)
-                    errors[N_ERRORS + ERR_CONTACT_OVERFLOW] = i
-                n_fl += 1
-                if found == 0:
-                    began_fl += 1
-
-        if wp.static(FLOOR == FLOOR_BUMPY):
-            reach = ri + floor_radius
-            if xi[1] < reach:
-                k_lo = int(wp.floor((xi[0] - reach) / floor_spacing))
-                k_hi = int(wp.floor((xi[0] + reach) / floor_spacing))
-                m2 = real(2.0) * (mi * floor_mass) / (mi + floor_mass)
-                for kk in range(k_lo, k_hi + 1):
-                    k = kk
-                    if k < 0:
-                        k = k + floor_n
-                    elif k >= floor_n:
-                        k = k - floor_n
-                    d = vec2(fold(xi[0] - real(k) * floor_spacing, L), xi[1])
-                    d2 = wp.dot(d, d)
-                    if d2 < reach * reach and d2 > real(0.0):
-                        dist = wp.sqrt(d2)
-                        code = -3 - k
-                        ut = real(0.0)
-                        found = int(0)
-                        for s in range(n_old):
-                            if c_partner[old + s] == code:
-                                found = 1
-                                if wp.static(TANG):
-                                    ut = c_ut[old + s]
-                                break
-                        ai = ri - real(0.5) * (reach - dist)
-                        fc, ft, ut_new = contact_law(
-                            d / dist, reach - dist, vi, ai * wi, m2,
-                            k_n, eta_n, k_t, eta_t, mu, ut, dt, lead,
-                        )
-                        fi = fi + fc
-                        ti = ti - ai * ft
-                        if n_new < K:
-                            c_partner[new + n_new] = code
-                            if wp.static(TANG):
-                                c_ut[new + n_new] = ut_new
-                            n_new += 1
-                        else:
-                            wp.atomic_add(errors, ERR_CONTACT_OVERFLOW, 1)
-                            errors[N_ERRORS + ERR_CONTACT_OVERFLOW] = i
-                        n_fl += 1
-                        if found == 0:
-                            began_fl += 1
-
-        f[i] = fi
-        tau[i] = ti
-        if commit != 0:
-            c_count[(1 - par) * n_all + i] = n_new
-            if n_pp > 0:
-                obs_pp_steps[i] = obs_pp_steps[i] + wp.int64(1)
-            if n_fl > 0:
-                obs_fl_steps[i] = obs_fl_steps[i] + wp.int64(1)
-            if n_pp + n_fl >= 2:
-                obs_multi_steps[i] = obs_multi_steps[i] + wp.int64(1)
-            if began_pp > 0:
-                obs_pp_begun[i] = obs_pp_begun[i] + wp.int64(began_pp)
-            if began_fl > 0:
-                obs_fl_begun[i] = obs_fl_begun[i] + wp.int64(began_fl)
+        """Write a contact into the new slots; flag an overflow (never drop silently). Returns
+        the new slot count."""
+        if n_new < K:
+            c_partner[new + n_new] = code
+            if wp.static(TANG):
+                c_ut[new + n_new] = ut
+            return n_new + 1
+        wp.atomic_add(errors, ERR_CONTACT_OVERFLOW, 1)
+        errors[N_ERRORS + ERR_CONTACT_OVERFLOW] = i
+        return n_new
 
     @kernel
     def eval_forces(
@@ -551,8 +386,121 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
         obs_fl_begun: wp.array(dtype=wp.int64),
         errors: wp.array(dtype=wp.int32),
     ):
-        """Contact forces and torques, one thread per disk (see force_one)."""
-        force_one(wp.tid(), radius, mass, replica, rep_kn, rep_etan, rep_kt, rep_etat, rep_mu, L, Ly, floor_n, floor_spacing, floor_radius, floor_mass, dt, lead, commit, K, x, v, w, step, nbr, nbr_count, max_nbr, c_partner, c_ut, c_count, f, tau, obs_pp_steps, obs_fl_steps, obs_multi_steps, obs_pp_begun, obs_fl_begun, errors)
+        """Gather the contact forces and torques on disk i (eqs. 3.1-3.7) and carry u_t."""
+        i = wp.tid()
+        n_all = x.shape[0]
+        par = int(step[0] % wp.int64(2))
+        old = (par * n_all + i) * K
+        new = ((1 - par) * n_all + i) * K
+        n_old = c_count[par * n_all + i]
+        xi = x[i]
+        vi = v[i]
+        ri = radius[i]
+        mi = mass[i]
+        wi = w[i]
+        rep = replica[i]
+        k_n = rep_kn[rep]
+        eta_n = rep_etan[rep]
+        k_t = rep_kt[rep]
+        eta_t = rep_etat[rep]
+        mu = rep_mu[rep]
+        fi = vec2(ZERO, ZERO)
+        ti = real(0.0)
+        n_new = int(0)
+        n_pp = int(0)
+        n_fl = int(0)
+        began_pp = int(0)
+        began_fl = int(0)
+        for q in range(nbr_count[i]):
+            j = nbr[i * max_nbr + q]
+            d = min_image(xi - x[j], L, Ly)
+            rj = radius[j]
+            rs = ri + rj
+            d2 = wp.dot(d, d)
+            if d2 < rs * rs:
+                if d2 == real(0.0):
+                    wp.atomic_add(errors, ERR_COINCIDENT, 1)
+                    errors[N_ERRORS + ERR_COINCIDENT] = i
+                    continue
+                dist = wp.sqrt(d2)
+                nrm = d / dist
+                mj = mass[j]
+                m2 = real(2.0) * (mi * mj) / (mi + mj)
+                found, ut = slot_lookup(c_partner, c_ut, old, n_old, j)
+                delta = rs - dist
+                ai = ri - real(0.5) * delta
+                aj = rj - real(0.5) * delta
+                fc, ft, ut_new = contact_law(
+                    nrm, delta, vi - v[j], ai * wi + aj * w[j], m2,
+                    k_n, eta_n, k_t, eta_t, mu, ut, dt, lead,
+                )
+                fi = fi + fc
+                ti = ti - ai * ft
+                n_new = slot_store(c_partner, c_ut, new, n_new, K, j, ut_new, errors, i)
+                n_pp += 1
+                if found == 0:
+                    began_pp += 1
+
+        if wp.static(FLOOR == FLOOR_FLAT):
+            if xi[1] < ri:
+                found, ut = slot_lookup(c_partner, c_ut, old, n_old, PARTNER_FLAT)
+                # flat floor: 2M replaced by m (section 4.3.2, footnote 2)
+                ai = real(0.5) * (ri + xi[1])  # r_i - delta/2
+                fc, ft, ut_new = contact_law(
+                    vec2(ZERO, real(1.0)), ri - xi[1], vi, ai * wi, mi,
+                    k_n, eta_n, k_t, eta_t, mu, ut, dt, lead,
+                )
+                fi = fi + fc
+                ti = ti - ai * ft
+                n_new = slot_store(c_partner, c_ut, new, n_new, K, PARTNER_FLAT, ut_new, errors, i)
+                n_fl += 1
+                if found == 0:
+                    began_fl += 1
+
+        if wp.static(FLOOR == FLOOR_BUMPY):
+            reach = ri + floor_radius
+            if xi[1] < reach:
+                k_lo = int(wp.floor((xi[0] - reach) / floor_spacing))
+                k_hi = int(wp.floor((xi[0] + reach) / floor_spacing))
+                m2 = real(2.0) * (mi * floor_mass) / (mi + floor_mass)
+                for kk in range(k_lo, k_hi + 1):
+                    k = kk
+                    if k < 0:
+                        k = k + floor_n
+                    elif k >= floor_n:
+                        k = k - floor_n
+                    d = vec2(fold(xi[0] - real(k) * floor_spacing, L), xi[1])
+                    d2 = wp.dot(d, d)
+                    if d2 < reach * reach and d2 > real(0.0):
+                        dist = wp.sqrt(d2)
+                        code = -3 - k
+                        found, ut = slot_lookup(c_partner, c_ut, old, n_old, code)
+                        ai = ri - real(0.5) * (reach - dist)
+                        fc, ft, ut_new = contact_law(
+                            d / dist, reach - dist, vi, ai * wi, m2,
+                            k_n, eta_n, k_t, eta_t, mu, ut, dt, lead,
+                        )
+                        fi = fi + fc
+                        ti = ti - ai * ft
+                        n_new = slot_store(c_partner, c_ut, new, n_new, K, code, ut_new, errors, i)
+                        n_fl += 1
+                        if found == 0:
+                            began_fl += 1
+
+        f[i] = fi
+        tau[i] = ti
+        if commit != 0:
+            c_count[(1 - par) * n_all + i] = n_new
+            if n_pp > 0:
+                obs_pp_steps[i] = obs_pp_steps[i] + wp.int64(1)
+            if n_fl > 0:
+                obs_fl_steps[i] = obs_fl_steps[i] + wp.int64(1)
+            if n_pp + n_fl >= 2:
+                obs_multi_steps[i] = obs_multi_steps[i] + wp.int64(1)
+            if began_pp > 0:
+                obs_pp_begun[i] = obs_pp_begun[i] + wp.int64(began_pp)
+            if began_fl > 0:
+                obs_fl_begun[i] = obs_fl_begun[i] + wp.int64(began_fl)
 
     @kernel
     def contact_probe(

@@ -16,6 +16,10 @@ module does the study, with parameters from ``cfg.experiment.params`` (sizes cho
 - the cost: wall seconds per unit simulated time and particle-steps per second of the flow run
   (on ``params.device``, CPU by default).
 
+float32 runs the engine refuses by default (positions that cannot resolve a step, see
+``Simulation._check_float32_resolution``) are measured anyway with ``allow_coarse_float32=True``;
+the ``float32_refused`` column names the scenes where that happened.
+
 Outputs: ``tradeoff.csv`` (one row per integrator x precision x dt/tau_c), ``pareto.png``
 (errors against cost, log-log, points labelled) and ``tradeoff.json`` (the parameters and the
 reference values). Use :func:`study` directly to run it outside the app.
@@ -36,6 +40,7 @@ import numpy as np
 from .. import material as M
 from .. import scene as S
 from ..engine import Simulation, SimulationError
+from ..material import ParameterError
 
 log = logging.getLogger("warpgran")
 
@@ -80,7 +85,7 @@ COLUMNS = [
     "E", "E_err", "E_rel_diff", "E_z", "E_within_noise",
     "N_c", "N_c_err", "N_c_rel_diff", "N_c_z", "N_c_within_noise",
     "gas_drift_max", "gas_drift_final",
-    "wall_s_per_time", "particle_steps_per_s", "flow_window", "is_reference", "failure",
+    "wall_s_per_time", "particle_steps_per_s", "flow_window", "is_reference", "float32_refused", "failure",
 ]
 
 
@@ -94,6 +99,22 @@ def params_for(scale: str, overrides: dict | None = None) -> dict:
 
 
 # --------------------------------------------------------------------------- collisions
+REFUSED: set[str] = set()  # scenes whose float32 run the engine refused by default (per row)
+
+
+def make_sim(scene: S.Scene, mat, precision: str, label: str, **kw) -> Simulation:
+    """A Simulation; a float32 one the engine refuses because its positions cannot resolve a
+    step is built anyway with ``allow_coarse_float32=True`` (the study measures what the refusal
+    prevents) and ``label`` is recorded in :data:`REFUSED`."""
+    try:
+        return Simulation(scene, mat, precision=precision, **kw)
+    except ParameterError as exc:
+        if precision != "float32" or "allow_coarse_float32" not in str(exc):
+            raise
+        REFUSED.add(label)
+        return Simulation(scene, mat, precision=precision, allow_coarse_float32=True, **kw)
+
+
 def _normal_tangent(x):
     d = x[0] - x[1]
     n = d / np.linalg.norm(d)
@@ -119,8 +140,8 @@ def collision(integrator: str, precision: str, fraction: float, phase: float, ma
     dt = mat.tau_c / fraction
     gap = 0.01 + phase * dt
     sc = S.binary_collision(v_rel=1.0, spin=(spin, 0.0), gap=gap)
-    sim = Simulation(sc, mat, integrator=integrator, dt=dt, precision=precision, device=device,
-                     force_dt=fraction < 10.0 + 1e-9, use_graph=False)
+    sim = make_sim(sc, mat, precision, "beta collision" if spin else "collision", integrator=integrator, dt=dt,
+                   device=device, force_dt=fraction < 10.0 + 1e-9, use_graph=False)
     s0 = sim.state()
     n0, t0v = _normal_tangent(s0["x"])
     vn0, vt0 = _rel(s0, n0, t0v)
@@ -203,8 +224,8 @@ def settled_flow(p: dict, mat: M.Material) -> S.Scene:
 def flow_stats(start: S.Scene, mat, integrator, precision, fraction, window, blocks, device="cpu") -> dict:
     """E and N_c with block-average errors over ``window`` time units from ``start``, and the cost."""
     dt = mat.tau_c / fraction
-    sim = Simulation(start, mat, integrator=integrator, dt=dt, precision=precision, device=device,
-                     force_dt=fraction < 10.0 + 1e-9)
+    sim = make_sim(start, mat, precision, "flow", integrator=integrator, dt=dt, device=device,
+                   force_dt=fraction < 10.0 + 1e-9)
     per = max(1, int(round(window / blocks / dt)))
     es, ncs = [], []
     sim.observables(reset=True)
@@ -232,8 +253,8 @@ def gas_drift(p: dict, integrator, precision, fraction, device="cpu") -> dict:
     mat = M.from_restitution(1.0, 1.0, float(p["k_n"]), 0.0)
     sc = S.gas(int(p["gas_n"]), float(p["gas_box"]), float(p["gas_box"]), speed=1.0, seed=1)
     dt = mat.tau_c / fraction
-    sim = Simulation(sc, mat, integrator=integrator, dt=dt, precision=precision, device=device,
-                     force_dt=fraction < 10.0 + 1e-9)
+    sim = make_sim(sc, mat, precision, "gas", integrator=integrator, dt=dt, device=device,
+                   force_dt=fraction < 10.0 + 1e-9)
     e0 = sim.kinetic_energy().sum() + sim.elastic_energy()
     per = max(1, int(round(float(p["gas_time"]) / int(p["gas_samples"]) / dt)))
     worst, dev = 0.0, 0.0
@@ -289,6 +310,7 @@ def study(p: dict, out_dir: str | None = None) -> tuple[list[dict], dict]:
                 t0 = time.perf_counter()
                 row = {"device": dev_label, "integrator": integ, "precision": prec, "dt_over_tau_c": 1.0 / frac,
                        "dt": flow_mat.tau_c / frac, "is_reference": False, "failure": ""}
+                REFUSED.clear()
                 for c in COLUMNS:
                     row.setdefault(c, float("nan"))
                 ce = collision_errors(integ, prec, frac, coll_mat, phases, beta_mat=beta_mat,
@@ -312,6 +334,7 @@ def study(p: dict, out_dir: str | None = None) -> tuple[list[dict], dict]:
                 except SimulationError as exc:
                     row["failure"] += f"gas: {exc}; "
                 row["failure"] = row["failure"].strip("; ")
+                row["float32_refused"] = "+".join(sorted(REFUSED))
                 rows.append(row)
                 log.info("tradeoff: %s %s tau_c/%g: e_n worst %.2e, E %+.3f (z %.1f), drift %.1e, %.3g s/time (%.1f s)",
                          integ, prec, frac, row["e_n_err_worst"], row["E_rel_diff"], row["E_z"],
