@@ -64,6 +64,9 @@ def estimate(cfg) -> dict:
     n = scene.n
     cpu = steps / min(CPU_STEPS_PER_S, CPU_PARTICLE_STEPS_PER_S / n)
     gpu = steps / min(GPU_STEPS_PER_S, GPU_PARTICLE_STEPS_PER_S / n)
+    hint = (cfg.experiment.get("params") or {}).get("cpu_s_estimate")
+    if hint is not None:  # an analysis that does its own runs (accuracy_vs_cost) states its cost
+        cpu = gpu = float(hint)
     return {"disks": n, "steps": steps, "t_end": float(cfg.run.t_end), "dt": dt, "cpu_s": cpu, "gpu_s": gpu,
             "device": cfg.run.device}
 

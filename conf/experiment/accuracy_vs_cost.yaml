@@ -30,6 +30,7 @@ experiment:
     ref_window: 300.0
     gas_time: 10.0
     gas_samples: 20
+    cpu_s_estimate: 240.0  # measured wall time of the study on one CPU core (the registry shows it)
 
 output:
   every: 0.001
@@ -42,14 +43,16 @@ scales:
     run: {t_end: 0.02}
     experiment:
       params: {fractions: [10, 20, 50], phases: 3, flow_settle: 10.0, flow_window: 2.0, flow_blocks: 4,
-               ref_fraction: 100, ref_window: 4.0, gas_time: 0.5, gas_samples: 5}
+               ref_fraction: 100, ref_window: 4.0, gas_time: 0.5, gas_samples: 5, cpu_s_estimate: 15.0}
   quick:
     run: {t_end: 0.02}
     experiment:
       params: {fractions: [10, 20, 50, 100, 200, 500], phases: 8, flow_settle: 150.0, flow_window: 100.0,
-               flow_blocks: 10, ref_fraction: 500, ref_window: 300.0, gas_time: 10.0, gas_samples: 20}
+               flow_blocks: 10, ref_fraction: 500, ref_window: 300.0, gas_time: 10.0, gas_samples: 20,
+               cpu_s_estimate: 240.0}
   thesis:
     run: {t_end: 0.02}
     experiment:
       params: {fractions: [10, 20, 50, 100, 200, 500], phases: 16, flow_settle: 200.0, flow_window: 1000.0,
-               flow_blocks: 20, ref_fraction: 500, ref_window: 3000.0, gas_time: 100.0, gas_samples: 50}
+               flow_blocks: 20, ref_fraction: 500, ref_window: 3000.0, gas_time: 100.0, gas_samples: 50,
+               cpu_s_estimate: 2400.0}
