@@ -26,7 +26,6 @@ CPU, float64 (deterministic). Measured when these tolerances were fixed:
 
 import json
 import math
-import os
 
 import numpy as np
 import pytest

@@ -5,7 +5,6 @@ beta = -1 and 1, dense packings at rest, long slopes in float32, runaway and NaN
 Measured numbers are quoted in the docstrings (CPU, float64 unless said).
 """
 
-import math
 
 import numpy as np
 import pytest

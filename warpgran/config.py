@@ -9,12 +9,10 @@ is typed by a dataclass below (registered in Hydra's ConfigStore as ``base_confi
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass, field
 from typing import Any, Optional
 
-import numpy as np
 
 from . import material as M
 from . import scene as S

@@ -18,7 +18,6 @@ import dataclasses
 import json
 import math
 import time
-import warnings
 
 import numpy as np
 import warp as wp
