@@ -589,6 +589,30 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
         if i == 0:  # the step counter advances with the last kernel of the step
             step[0] = step[0] + wp.int64(1)
 
+    # Gear and Verlet are written once as functions of one disk's values; the plain and the
+    # fused kernels call the same functions, so fused and unfused steps are bit-identical.
+    @func
+    def gear_predicted(xi: vec2, vi: vec2, ai: vec2, bi: vec2, wi: real, ali: real, bti: real, dt: real,
+                       L: real, Ly: real):
+        """Gear predictor (Taylor/Pascal triangle) for (x, v, a, b = da/dt) and (omega, alpha, alpha')."""
+        h2 = real(0.5) * dt * dt
+        h3 = dt * dt * dt / real(6.0)
+        xp = wrap_position(xi + dt * vi + h2 * ai + h3 * bi, L, Ly)
+        return xp, vi + dt * ai + h2 * bi, ai + dt * bi, wi + dt * ali + h2 * bti, ali + dt * bti
+
+    @func
+    def gear_corrected(fi: vec2, taui: real, inv_m: real, inv_i: real, g: vec2, xi: vec2, vi: vec2, ai: vec2,
+                       bi: vec2, wi: real, ali: real, bti: real, dt: real, L: real, Ly: real):
+        """Gear corrector, 4 values for a second-order equation (third order, section 6.1): with
+        D = (a_c - a_p) dt^2/2 in scaled variables, r_k += c_k D, c = (1/6, 5/6, 1, 1/3)."""
+        ac = accel(fi, inv_m, g)
+        da = ac - ai
+        c1 = real(5.0) * dt / real(12.0)
+        xc = wrap_position(xi + (dt * dt / real(12.0)) * da, L, Ly)
+        alc = taui * inv_i
+        dal = alc - ali
+        return xc, vi + c1 * da, ac, bi + da * (real(1.0) / dt), wi + c1 * dal, alc, bti + dal * (real(1.0) / dt)
+
     @kernel
     def gear_predict(
         dt: real,
@@ -605,21 +629,14 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
         alpha: wp.array(dtype=real),
         beta3: wp.array(dtype=real),
     ):
-        """Gear predictor (Taylor/Pascal triangle) for (x, v, a, b = da/dt) and (omega, alpha, alpha')."""
         i = wp.tid()
-        h2 = real(0.5) * dt * dt
-        h3 = dt * dt * dt / real(6.0)
-        ai = a[i]
-        bi = b[i]
-        xn = wrap_position(x[i] + dt * v[i] + h2 * ai + h3 * bi, L, Ly)
-        x[i] = xn
-        moved(xn, x_ref[i], L, Ly, half_skin, flag)
-        v[i] = v[i] + dt * ai + h2 * bi
-        a[i] = ai + dt * bi
-        al = alpha[i]
-        bt = beta3[i]
-        w[i] = w[i] + dt * al + h2 * bt
-        alpha[i] = al + dt * bt
+        xp, vp, ap, wpr, alp = gear_predicted(x[i], v[i], a[i], b[i], w[i], alpha[i], beta3[i], dt, L, Ly)
+        x[i] = xp
+        moved(xp, x_ref[i], L, Ly, half_skin, flag)
+        v[i] = vp
+        a[i] = ap
+        w[i] = wpr
+        alpha[i] = alp
 
     @kernel
     def gear_correct(
@@ -644,23 +661,19 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
         obs_energy: wp.array(dtype=wp.float64),
         step: wp.array(dtype=wp.int64),
     ):
-        """Gear corrector, 4 values for a second-order equation (third order, section 6.1):
-        with D = (a_c - a_p) dt^2/2 in scaled variables, r_k += c_k D, c = (1/6, 5/6, 1, 1/3)."""
         i = wp.tid()
-        ac = accel(f[i], inv_mass[i], rep_g[replica[i]])
-        da = ac - a[i]
-        x[i] = wrap_position(x[i] + (dt * dt / real(12.0)) * da, L, Ly)
-        vn = v[i] + (real(5.0) * dt / real(12.0)) * da
-        v[i] = vn
+        xc, vc, ac, bc, wc, alc, btc = gear_corrected(
+            f[i], tau[i], inv_mass[i], inv_inertia[i], rep_g[replica[i]], x[i], v[i], a[i], b[i], w[i], alpha[i],
+            beta3[i], dt, L, Ly,
+        )
+        x[i] = xc
+        v[i] = vc
         a[i] = ac
-        b[i] = b[i] + da * (real(1.0) / dt)
-        alc = tau[i] * inv_inertia[i]
-        dal = alc - alpha[i]
-        wn = w[i] + (real(5.0) * dt / real(12.0)) * dal
-        w[i] = wn
+        b[i] = bc
+        w[i] = wc
         alpha[i] = alc
-        beta3[i] = beta3[i] + dal * (real(1.0) / dt)
-        obs_energy[i] = obs_energy[i] + wp.float64(energy(mass[i], inertia[i], vn, wn))
+        beta3[i] = btc
+        obs_energy[i] = obs_energy[i] + wp.float64(energy(mass[i], inertia[i], vc, wc))
         if i == 0:  # the step counter advances with the last kernel of the step
             step[0] = step[0] + wp.int64(1)
 
@@ -690,75 +703,28 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
         obs_energy: wp.array(dtype=wp.float64),
         step: wp.array(dtype=wp.int64),
     ):
-        """gear_correct of this step followed by gear_predict of the next, in one pass (the
-        same arithmetic, in the same order, as the two kernels: results are bit-identical)."""
+        """gear_correct of this step followed by gear_predict of the next, in one pass."""
         i = wp.tid()
-        h2 = real(0.5) * dt * dt
-        h3 = dt * dt * dt / real(6.0)
-        ac = accel(f[i], inv_mass[i], rep_g[replica[i]])
-        da = ac - a[i]
-        xc = wrap_position(x[i] + (dt * dt / real(12.0)) * da, L, Ly)
-        vc = v[i] + (real(5.0) * dt / real(12.0)) * da
-        inv_dt = real(1.0) / dt
-        bc = b[i] + da * inv_dt
-        alc = tau[i] * inv_inertia[i]
-        dal = alc - alpha[i]
-        wc = w[i] + (real(5.0) * dt / real(12.0)) * dal
-        btc = beta3[i] + dal * inv_dt
+        xc, vc, ac, bc, wc, alc, btc = gear_corrected(
+            f[i], tau[i], inv_mass[i], inv_inertia[i], rep_g[replica[i]], x[i], v[i], a[i], b[i], w[i], alpha[i],
+            beta3[i], dt, L, Ly,
+        )
         obs_energy[i] = obs_energy[i] + wp.float64(energy(mass[i], inertia[i], vc, wc))
-        xn = wrap_position(xc + dt * vc + h2 * ac + h3 * bc, L, Ly)
-        x[i] = xn
-        moved(xn, x_ref[i], L, Ly, half_skin, flag)
-        v[i] = vc + dt * ac + h2 * bc
-        a[i] = ac + dt * bc
+        xp, vp, ap, wpr, alp = gear_predicted(xc, vc, ac, bc, wc, alc, btc, dt, L, Ly)
+        x[i] = xp
+        moved(xp, x_ref[i], L, Ly, half_skin, flag)
+        v[i] = vp
+        a[i] = ap
         b[i] = bc
-        w[i] = wc + dt * alc + h2 * btc
-        alpha[i] = alc + dt * btc
+        w[i] = wpr
+        alpha[i] = alp
         beta3[i] = btc
         if i == 0:  # the step counter advances with the last kernel of the step
             step[0] = step[0] + wp.int64(1)
 
-    @kernel
-    def verlet_kick_kick_drift(
-        f: wp.array(dtype=vec2),
-        tau: wp.array(dtype=real),
-        mass: wp.array(dtype=real),
-        inertia: wp.array(dtype=real),
-        inv_mass: wp.array(dtype=real),
-        inv_inertia: wp.array(dtype=real),
-        replica: wp.array(dtype=wp.int32),
-        rep_g: wp.array(dtype=vec2),
-        dt: real,
-        L: real,
-        Ly: real,
-        half_skin: real,
-        x_ref: wp.array(dtype=vec2),
-        flag: wp.array(dtype=wp.int32),
-        x: wp.array(dtype=vec2),
-        v: wp.array(dtype=vec2),
-        w: wp.array(dtype=real),
-        a: wp.array(dtype=vec2),
-        alpha: wp.array(dtype=real),
-        obs_energy: wp.array(dtype=wp.float64),
-        step: wp.array(dtype=wp.int64),
-    ):
-        """verlet_kick of this step followed by verlet_kick_drift of the next (bit-identical)."""
-        i = wp.tid()
-        an = accel(f[i], inv_mass[i], rep_g[replica[i]])
-        aln = tau[i] * inv_inertia[i]
-        vn = v[i] + real(0.5) * dt * an
-        wn = w[i] + real(0.5) * dt * aln
-        a[i] = an
-        alpha[i] = aln
-        obs_energy[i] = obs_energy[i] + wp.float64(energy(mass[i], inertia[i], vn, wn))
-        vh = vn + real(0.5) * dt * an
-        v[i] = vh
-        w[i] = wn + real(0.5) * dt * aln
-        xn = wrap_position(x[i] + dt * vh, L, Ly)
-        x[i] = xn
-        moved(xn, x_ref[i], L, Ly, half_skin, flag)
-        if i == 0:  # the step counter advances with the last kernel of the step
-            step[0] = step[0] + wp.int64(1)
+    @func
+    def verlet_half_kick(vi: vec2, wi: real, ai: vec2, ali: real, dt: real):
+        return vi + real(0.5) * dt * ai, wi + real(0.5) * dt * ali
 
     @kernel
     def verlet_kick_drift(
@@ -776,9 +742,9 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
     ):
         """Velocity Verlet, first half: v += a dt/2, omega += alpha dt/2, x += v dt."""
         i = wp.tid()
-        vh = v[i] + real(0.5) * dt * a[i]
+        vh, wh = verlet_half_kick(v[i], w[i], a[i], alpha[i], dt)
         v[i] = vh
-        w[i] = w[i] + real(0.5) * dt * alpha[i]
+        w[i] = wh
         xn = wrap_position(x[i] + dt * vh, L, Ly)
         x[i] = xn
         moved(xn, x_ref[i], L, Ly, half_skin, flag)
@@ -806,13 +772,53 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
         i = wp.tid()
         an = accel(f[i], inv_mass[i], rep_g[replica[i]])
         aln = tau[i] * inv_inertia[i]
-        vn = v[i] + real(0.5) * dt * an
-        wn = w[i] + real(0.5) * dt * aln
+        vn, wn = verlet_half_kick(v[i], w[i], an, aln, dt)
         v[i] = vn
         w[i] = wn
         a[i] = an
         alpha[i] = aln
         obs_energy[i] = obs_energy[i] + wp.float64(energy(mass[i], inertia[i], vn, wn))
+        if i == 0:  # the step counter advances with the last kernel of the step
+            step[0] = step[0] + wp.int64(1)
+
+    @kernel
+    def verlet_kick_kick_drift(
+        f: wp.array(dtype=vec2),
+        tau: wp.array(dtype=real),
+        mass: wp.array(dtype=real),
+        inertia: wp.array(dtype=real),
+        inv_mass: wp.array(dtype=real),
+        inv_inertia: wp.array(dtype=real),
+        replica: wp.array(dtype=wp.int32),
+        rep_g: wp.array(dtype=vec2),
+        dt: real,
+        L: real,
+        Ly: real,
+        half_skin: real,
+        x_ref: wp.array(dtype=vec2),
+        flag: wp.array(dtype=wp.int32),
+        x: wp.array(dtype=vec2),
+        v: wp.array(dtype=vec2),
+        w: wp.array(dtype=real),
+        a: wp.array(dtype=vec2),
+        alpha: wp.array(dtype=real),
+        obs_energy: wp.array(dtype=wp.float64),
+        step: wp.array(dtype=wp.int64),
+    ):
+        """verlet_kick of this step followed by verlet_kick_drift of the next, in one pass."""
+        i = wp.tid()
+        an = accel(f[i], inv_mass[i], rep_g[replica[i]])
+        aln = tau[i] * inv_inertia[i]
+        vn, wn = verlet_half_kick(v[i], w[i], an, aln, dt)
+        a[i] = an
+        alpha[i] = aln
+        obs_energy[i] = obs_energy[i] + wp.float64(energy(mass[i], inertia[i], vn, wn))
+        vh, wh = verlet_half_kick(vn, wn, an, aln, dt)
+        v[i] = vh
+        w[i] = wh
+        xn = wrap_position(x[i] + dt * vh, L, Ly)
+        x[i] = xn
+        moved(xn, x_ref[i], L, Ly, half_skin, flag)
         if i == 0:  # the step counter advances with the last kernel of the step
             step[0] = step[0] + wp.int64(1)
 
