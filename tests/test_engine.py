@@ -175,3 +175,21 @@ def test_thesis_initial_condition():
     lat = S.slope(100, 0.2, floor="flat", L=10.02, diameters=(0.8, 1.0), init="lattice", seed=1)
     assert 0.8 <= lat.diameter.min() and lat.diameter.max() <= 1.0
     assert not lat.overlaps()
+
+
+@pytest.mark.parametrize("integrator", ["ab2", "gear3", "verlet"])
+def test_specialised_build_equals_the_general_one(integrator):
+    """mu = 0 compiles no tangential force and stores no u_t; forcing the general build on the
+    same scene must give the same trajectory bit for bit (its tangential force is +-0 there)."""
+    mat = M.from_restitution(0.7, 0.7, 5e4, 0.0)
+    sc = S.slope(50, 0.45, floor="bumpy", n_s=50, seed=3)
+    runs = []
+    for tangential in (None, True):
+        sim = Simulation(sc, mat, integrator=integrator, tangential=tangential)
+        sim.run(3000)
+        runs.append((sim.physics["tangential"], sim.state(), sim.observables()))
+    assert runs[0][0] is False and runs[1][0] is True
+    for key in ("x", "v", "omega"):
+        assert np.array_equal(runs[0][1][key], runs[1][1][key])
+    assert np.array_equal(runs[0][2].begun_floor, runs[1][2].begun_floor)
+    assert runs[0][2].begun_floor.sum() > 0
