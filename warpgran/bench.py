@@ -2,6 +2,7 @@
 
     python -m warpgran.bench [--scene NAME ...] [--device cpu|cuda] [--steps K]
                              [--precision float64|float32] [--integrator gear3] [--json FILE]
+                             [--path auto|graph|fused ...] [--block B]
                              [--lammps] [--lammps-np 1 2] [--cold]
 
 Scenes (issue 4):
@@ -63,7 +64,8 @@ def peak_memory_mb(device) -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
-def run_warpgran(name, device, precision, integrator, steps, warmup, n=None, seed=0) -> dict:
+def run_warpgran(name, device, precision, integrator, steps, warmup, n=None, seed=0, path="auto",
+                 block=100) -> dict:
     import warp as wp
 
     from .engine import Simulation
@@ -74,7 +76,7 @@ def run_warpgran(name, device, precision, integrator, steps, warmup, n=None, see
     # speed only: float32 on long boxes is allowed here although its positions cannot resolve a
     # step there (the engine refuses it for real runs, see docs/performance.md)
     sim = Simulation(sc, TABLE_6_1, integrator=integrator, dt=1e-4, device=device, precision=precision,
-                     allow_coarse_float32=True)
+                     allow_coarse_float32=True, path=path, block=block)
     setup_s = time.perf_counter() - t0
     t0 = time.perf_counter()
     sim.run(warmup)
@@ -92,6 +94,8 @@ def run_warpgran(name, device, precision, integrator, steps, warmup, n=None, see
         "device": str(sim.device) + (f" ({sim.device.name})" if sim.device.is_cuda else f" ({platform.processor() or platform.machine()})"),
         "precision": precision,
         "integrator": integrator,
+        "path": sim.path,
+        "block": sim.block,
         "n_flowing": int(n_flow),
         "n_replicas": int(sc.n_replicas),
         "steps": int(steps),
@@ -152,7 +156,7 @@ def cold_compile_seconds(device: str, precision: str, integrator: str) -> float:
 
 
 def print_table(rows: list[dict]) -> None:
-    cols = [("engine", 18), ("scene", 12), ("device", 26), ("precision", 9), ("n_flowing", 9),
+    cols = [("engine", 18), ("scene", 12), ("device", 26), ("precision", 9), ("path", 6), ("n_flowing", 9),
             ("steps_per_s", 12), ("particle_steps_per_s", 20), ("peak_mem_mb", 11)]
     print("  ".join(f"{c:>{w}}" for c, w in cols))
     for r in rows:
@@ -173,6 +177,9 @@ def main(argv=None) -> int:
     p.add_argument("--warmup", type=int, default=2000)
     p.add_argument("--precision", default="float64", choices=("float64", "float32"))
     p.add_argument("--integrator", default="gear3", choices=("ab2", "gear3", "verlet"))
+    p.add_argument("--path", nargs="+", default=["auto"], choices=("auto", "graph", "fused"),
+                   help="engine path(s): several give a side-by-side comparison in one run")
+    p.add_argument("--block", type=int, default=100, help="steps per graph replay / fused launch")
     p.add_argument("--n", type=int, default=None, help="disks (dense_pack) or replicas (phase_batch)")
     p.add_argument("--json", default=None, help="write the records to this file")
     p.add_argument("--lammps", action="store_true", help="also run long_slope/collisional in LAMMPS")
@@ -182,9 +189,12 @@ def main(argv=None) -> int:
 
     rows = []
     for name in a.scene:
-        r = run_warpgran(name, a.device, a.precision, a.integrator, a.steps, a.warmup, n=a.n)
-        rows.append(r)
-        print(f"# {name}: {r['particle_steps_per_s']:.3g} particle-steps/s on {r['device']}", flush=True)
+        for path in a.path:
+            r = run_warpgran(name, a.device, a.precision, a.integrator, a.steps, a.warmup, n=a.n, path=path,
+                             block=a.block)
+            rows.append(r)
+            print(f"# {name}: {r['particle_steps_per_s']:.3g} particle-steps/s on {r['device']} ({r['path']} path, "
+                  f"{r['rebuilds_per_1000_steps']:.3g} rebuilds per 1000 steps)", flush=True)
         if a.lammps and name in ("long_slope", "collisional"):
             for nproc in a.lammps_np:
                 lr = run_lammps_scene(name, a.steps, a.warmup, nproc)

@@ -89,6 +89,10 @@ class Simulation:
         block: steps per captured graph.
         max_dt_fraction: refuse dt > max_dt_fraction * tau_c (and * tau_w) unless ``force_dt``.
         tangential: None to decide from the material (off for mu = 0 or smooth disks), or force.
+        path: "graph" (per-disk kernels, a graph of launches per block of steps: any size),
+            "fused" (one kernel per block of steps, one thread block per replica: small systems,
+            see :func:`warpgran.kernels.get_fused`) or "auto" (fused when every replica has at most
+            :attr:`FUSED_MAX_N` disks on this device, else graph).
     """
 
     def __init__(
@@ -108,6 +112,7 @@ class Simulation:
         contact_capacity: int | None = None,
         use_graph: bool = True,
         allow_coarse_float32: bool = False,
+        path: str = "auto",
     ):
         self.scene = scene
         mats = list(material) if isinstance(material, (list, tuple)) else [material] * scene.n_replicas
@@ -164,10 +169,55 @@ class Simulation:
         self._np_real = np.float64 if precision == "float64" else np.float32
         self._contact_capacity_arg = contact_capacity
         self._allocate()
+        self.path = self._choose_path(path)
         self._graph = None
         self._graph_steps = 0
         self.wall_time = 0.0
         self._prime()
+
+    #: largest replica (disks) the automatic choice runs on the fused per-system kernel: on the CPU
+    #: its all-pairs list rebuild (O(N^2) per rebuild, one lane per replica) beats the cell list
+    #: only for small systems; on a GPU one thread block of up to FUSED_MAX_B lanes runs a replica.
+    FUSED_MAX_N = {"cpu": 64, "cuda": 2048}
+    FUSED_MAX_B = 256
+
+    PATHS = ("auto", "graph", "fused")
+
+    def _choose_path(self, path: str) -> str:
+        if path not in self.PATHS:
+            raise ParameterError(f"path = {path!r} is invalid: allowed values are {self.PATHS}")
+        rep = self.scene.replica
+        contiguous = bool(np.all(np.diff(rep) >= 0))
+        counts = self.scene.counts()
+        kind = "cuda" if self.device.is_cuda else "cpu"
+        if path == "auto":
+            path = "fused" if contiguous and int(counts.max()) <= self.FUSED_MAX_N[kind] else "graph"
+        if path == "fused":
+            if not contiguous:
+                raise ParameterError("path = 'fused' is invalid for this scene: its replicas' disks are not contiguous")
+            starts = np.concatenate([[0], np.cumsum(counts)]).astype(np.int32)
+            self.rep_start = self._arr(starts, wp.int32)
+            self.rep_active = wp.ones(self.scene.n_replicas, dtype=wp.int32, device=self.device)
+            self.rep_flag = wp.full(self.scene.n_replicas, -1, dtype=wp.int64, device=self.device)
+            if self.device.is_cuda:
+                self.fused_lanes = int(min(self.FUSED_MAX_B, 32 * math.ceil(int(counts.max()) / 32)))
+            else:
+                self.fused_lanes = 1
+            self.kf = K.get_fused(self.precision, self.tangential, self.scene.floor.kind, self.sliding,
+                                  self.integrator)
+        return path
+
+    def set_active(self, active) -> None:
+        """Freeze (False) or run (True) each replica from the next block on (fused path only):
+        a frozen replica's state, contacts and counters stay as they are while the others run."""
+        a = np.asarray(active, dtype=bool).reshape(-1)
+        if a.shape[0] != self.scene.n_replicas:
+            raise ParameterError(f"active: {a.shape[0]} values given for {self.scene.n_replicas} replicas")
+        if self.path != "fused":
+            if a.all():
+                return
+            raise ParameterError("set_active: freezing replicas needs path = 'fused' (small systems)")
+        self.rep_active.assign(wp.array(a.astype(np.int32), dtype=wp.int32, device="cpu"))
 
     #: float32 positions must resolve a step: their spacing near the far end of the box must stay
     #: below this fraction of sqrt(g sigma) dt, the distance a disk at the gravitational speed
@@ -327,10 +377,34 @@ class Simulation:
     def _body(self):
         return [self.mass, self.inertia, self.inv_mass, self.inv_inertia, self.replica, self.rep_g]
 
+    def _launch_fused(self, count: int):
+        """``count`` steps as one launch of the fused per-system kernel (+ the step counter)."""
+        R, B = self.k.real, self.fused_lanes
+        lead = R(1.0 if self.integrator == "verlet" else 0.5)
+        b = self.b if self.integrator == "gear3" else self.a
+        b3 = self.beta3 if self.integrator == "gear3" else self.alpha
+        wp.launch(
+            self.kf.steps, dim=(self.scene.n_replicas, B), block_dim=B, device=self.device,
+            inputs=[
+                count, B, self.rep_start, self.rep_active, self.rep_flag, self.rebuild_flag, self._n_builds,
+                R(self.skin), self.radius, self.mass, self.inertia, self.inv_mass, self.inv_inertia, self.replica,
+                self.rep_g, self.rep_kn, self.rep_etan, self.rep_kt, self.rep_etat, self.rep_mu, R(self.L),
+                R(self.Ly), self.floor_n, R(self.floor_spacing), R(self.floor_radius), R(self.floor_mass),
+                R(self.dt), lead, self.K, self.x, self.v, self.w, self.a, self.alpha, b, b3, self.step_counter,
+                self.nbr, self.nbr_count, self.max_nbr, self.x_ref, self.c_partner, self.c_ut, self.c_count,
+                self.f, self.tau, self.obs_pp_steps, self.obs_fl_steps, self.obs_multi_steps, self.obs_pp_begun,
+                self.obs_fl_begun, self.obs_energy, self.errors,
+            ],
+        )
+        self._launch(self.kf.finish, 1, [count, self.step_counter, self.rebuild_flag])
+
     def _launch_steps(self, count: int):
         """Launch ``count`` steps. Between two force evaluations, the Gear corrector of one step
         and the predictor of the next (and Verlet's two half kicks) run as one fused kernel;
         the state after the last step is fully corrected."""
+        if self.path == "fused":
+            self._launch_fused(count)
+            return
         k, R, n = self.k, self.k.real, self.n
         dt, L, Ly = R(self.dt), R(self.L), R(self.Ly)
         chk = [R(0.5 * self.skin), self.x_ref, self.rebuild_flag]
@@ -481,6 +555,8 @@ class Simulation:
 
         Returns (f, tau) of shapes (n, 2) and (n,): the contact part only (no gravity).
         """
+        if self.path == "fused":
+            self.rebuild_flag.fill_(1)  # the fused kernel keeps its own rebuild requests
         self._neighbors()
         self._forces(0)
         return self.f.numpy().astype(np.float64), self.tau.numpy().astype(np.float64)
@@ -530,6 +606,7 @@ class Simulation:
         "c_partner", "c_ut", "c_count", "nbr", "nbr_count", "x_ref", "rebuild_flag", "_n_builds",
         "cell_count", "cell_items", "errors",
         "obs_pp_steps", "obs_fl_steps", "obs_multi_steps", "obs_pp_begun", "obs_fl_begun", "obs_energy",
+        "rep_flag", "rep_active",
     )
 
     def checkpoint(self) -> dict[str, np.ndarray]:
@@ -541,6 +618,7 @@ class Simulation:
         """
         out = {name: getattr(self, name).numpy().copy() for name in self._CHECKPOINT_ARRAYS if hasattr(self, name)}
         out["_obs_start"] = np.array(self._obs_start, dtype=np.int64)
+        out["_path"] = np.array(self.path)
         out["_signature"] = np.array(self._signature())
         return out
 
@@ -566,6 +644,9 @@ class Simulation:
                     raise ParameterError(f"checkpoint array {name} has {src.shape[0]} entries, expected {arr.shape[0]}")
                 arr.assign(wp.array(src, dtype=arr.dtype, device="cpu"))
         self._obs_start = int(data["_obs_start"])
+        if str(data.get("_path", self.path)) != self.path:
+            # the two paths keep rebuild requests apart: rebuild at the next step (not bit-exact)
+            self.rebuild_flag.fill_(1)
         self._graph = None
 
     def elastic_energy(self) -> float:

@@ -76,6 +76,7 @@ class KernelSet:
     health_check: object
     kinetic_energy: object
     contact_probe: object
+    funcs: dict  # the wp.func building blocks, for the fused per-system kernels (get_fused)
 
 
 @functools.cache
@@ -343,8 +344,10 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
         errors[N_ERRORS + ERR_CONTACT_OVERFLOW] = i
         return n_new
 
-    @kernel
-    def eval_forces(
+    @func
+    def disk_forces(
+        i: int,
+        par: int,
         # Model:
         radius: wp.array(dtype=real),
         mass: wp.array(dtype=real),
@@ -368,7 +371,6 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
         x: wp.array(dtype=vec2),
         v: wp.array(dtype=vec2),
         w: wp.array(dtype=real),
-        step: wp.array(dtype=wp.int64),
         nbr: wp.array(dtype=wp.int32),
         nbr_count: wp.array(dtype=wp.int32),
         max_nbr: int,
@@ -386,10 +388,10 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
         obs_fl_begun: wp.array(dtype=wp.int64),
         errors: wp.array(dtype=wp.int32),
     ):
-        """Gather the contact forces and torques on disk i (eqs. 3.1-3.7) and carry u_t."""
-        i = wp.tid()
+        """Gather the contact forces and torques on disk i (eqs. 3.1-3.7) and carry u_t from the
+        slots of buffer ``par`` (the step's parity) into the other. Shared by the per-disk
+        kernel and the fused per-system kernels, so both evaluate the same arithmetic."""
         n_all = x.shape[0]
-        par = int(step[0] % wp.int64(2))
         old = (par * n_all + i) * K
         new = ((1 - par) * n_all + i) * K
         n_old = c_count[par * n_all + i]
@@ -501,6 +503,90 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
                 obs_pp_begun[i] = obs_pp_begun[i] + wp.int64(began_pp)
             if began_fl > 0:
                 obs_fl_begun[i] = obs_fl_begun[i] + wp.int64(began_fl)
+
+    @kernel
+    def eval_forces(
+        # Model:
+        radius: wp.array(dtype=real),
+        mass: wp.array(dtype=real),
+        replica: wp.array(dtype=wp.int32),
+        rep_kn: wp.array(dtype=real),
+        rep_etan: wp.array(dtype=real),
+        rep_kt: wp.array(dtype=real),
+        rep_etat: wp.array(dtype=real),
+        rep_mu: wp.array(dtype=real),
+        L: real,
+        Ly: real,
+        floor_n: int,
+        floor_spacing: real,
+        floor_radius: real,
+        floor_mass: real,
+        dt: real,
+        lead: real,
+        commit: int,
+        K: int,
+        # State in:
+        x: wp.array(dtype=vec2),
+        v: wp.array(dtype=vec2),
+        w: wp.array(dtype=real),
+        step: wp.array(dtype=wp.int64),
+        nbr: wp.array(dtype=wp.int32),
+        nbr_count: wp.array(dtype=wp.int32),
+        max_nbr: int,
+        # contacts (both buffers), in and out:
+        c_partner: wp.array(dtype=wp.int32),
+        c_ut: wp.array(dtype=real),
+        c_count: wp.array(dtype=wp.int32),
+        # outputs:
+        f: wp.array(dtype=vec2),
+        tau: wp.array(dtype=real),
+        obs_pp_steps: wp.array(dtype=wp.int64),
+        obs_fl_steps: wp.array(dtype=wp.int64),
+        obs_multi_steps: wp.array(dtype=wp.int64),
+        obs_pp_begun: wp.array(dtype=wp.int64),
+        obs_fl_begun: wp.array(dtype=wp.int64),
+        errors: wp.array(dtype=wp.int32),
+    ):
+        """Gather the contact forces and torques on disk i (eqs. 3.1-3.7) and carry u_t."""
+        i = wp.tid()
+        disk_forces(
+            i, int(step[0] % wp.int64(2)),
+            radius,
+            mass,
+            replica,
+            rep_kn,
+            rep_etan,
+            rep_kt,
+            rep_etat,
+            rep_mu,
+            L,
+            Ly,
+            floor_n,
+            floor_spacing,
+            floor_radius,
+            floor_mass,
+            dt,
+            lead,
+            commit,
+            K,
+            x,
+            v,
+            w,
+            nbr,
+            nbr_count,
+            max_nbr,
+            c_partner,
+            c_ut,
+            c_count,
+            f,
+            tau,
+            obs_pp_steps,
+            obs_fl_steps,
+            obs_multi_steps,
+            obs_pp_begun,
+            obs_fl_begun,
+            errors,
+        )
 
     @kernel
     def contact_probe(
@@ -882,4 +968,282 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
         health_check=health_check,
         kinetic_energy=kinetic_energy,
         contact_probe=contact_probe,
+        funcs=dict(
+            min_image=min_image, wrap_position=wrap_position, disk_forces=disk_forces, accel=accel, energy=energy,
+            gear_predicted=gear_predicted, gear_corrected=gear_corrected, verlet_half_kick=verlet_half_kick,
+        ),
     )
+
+
+# ---------------------------------------------------------------------------------------------
+# Fused per-system kernels: many steps in one launch (issue 4).
+#
+# One thread block per replica (system), B lanes; lane l owns disks start + l, start + l + B, ...
+# Each step is two phases separated by block barriers:
+#     forces of my disks (reads every disk's predicted x, v, w of the replica; writes my f,
+#     tau, contact slots and counters)                                          | barrier
+#     integrator update of my disks (writes my x, v, w, ...; flags a rebuild)  | barrier
+# so no lane reads a position while another writes it. The Verlet list of a replica is rebuilt
+# inside the kernel, by all-pairs search within the replica (O(N^2 / B) per rebuild: meant for
+# systems of up to a few hundred disks per block, rebuilt every ~1e2 steps), when one of its
+# disks moved more than skin/2. The request is the step number at which the rebuild is due,
+# stored per replica (int64, monotonic), so it needs no reset and no extra barrier; a value
+# left from an earlier launch can only ask for a step that has passed.
+# On the CPU a launch is serial, so B = 1 (one lane does a whole replica, no barriers needed).
+# The replica's disks must be contiguous (Scene.stack lays them out so).
+# ---------------------------------------------------------------------------------------------
+
+
+@wp.func_native(
+    """
+#if defined(__CUDA_ARCH__)
+__syncthreads();
+#endif
+"""
+)
+def block_sync():
+    """__syncthreads() on CUDA (global-memory writes before it are visible to the block after
+    it); nothing on the CPU, where one lane runs a whole replica."""
+    ...
+
+
+@dataclasses.dataclass(frozen=True)
+class FusedSet:
+    steps: object  # the fused kernel: launched dim = (n_replicas, B), block_dim = B
+    finish: object  # advances the step counter and clears the global rebuild flag
+
+
+@functools.cache
+def get_fused(precision: str, tangential: bool, floor: str, sliding: str, integrator: str) -> FusedSet:
+    """The fused multi-step kernel of one physics configuration and integrator (cached).
+
+    Bit-for-bit the arithmetic of the per-disk kernels (the same wp.funcs), so with the same
+    Verlet list a fused block gives the same trajectory as the graph of per-disk kernels; the
+    list itself is rebuilt here by an all-pairs search, which orders neighbours differently than
+    the cell list (sums then differ in the last bits).
+    """
+    if integrator not in ("ab2", "gear3", "verlet"):
+        raise ValueError(f"integrator = {integrator!r}: allowed 'ab2', 'gear3', 'verlet'")
+    ks = get_kernels(precision, tangential, floor, sliding)
+    real, vec2 = ks.real, ks.vec2
+    F = ks.funcs
+    min_image, wrap_position, disk_forces = F["min_image"], F["wrap_position"], F["disk_forces"]
+    accel, energy = F["accel"], F["energy"]
+    gear_predicted, gear_corrected, verlet_half_kick = F["gear_predicted"], F["gear_corrected"], F["verlet_half_kick"]
+    GEAR = integrator == "gear3"
+    AB2 = integrator == "ab2"
+    VERLET = integrator == "verlet"
+    tag = f"{precision}_{'t' if tangential else 'n'}_{floor}_{sliding}_{integrator}"
+    mod = f"warpgran_fused_{tag}"
+    kernel = functools.partial(wp.kernel, module=mod, enable_backward=False)
+    func = functools.partial(wp.func, module=mod)
+
+    @func
+    def request_rebuild(p: vec2, p_ref: vec2, L: real, Ly: real, half_skin: real,
+                        rep_flag: wp.array(dtype=wp.int64), rep: int, due: wp.int64):
+        d = min_image(p - p_ref, L, Ly)
+        if wp.dot(d, d) > half_skin * half_skin:
+            rep_flag[rep] = due
+
+    @func
+    def rebuild_disk(i: int, lo: int, hi: int, x: wp.array(dtype=vec2), radius: wp.array(dtype=real),
+                     L: real, Ly: real, skin: real, max_nbr: int, nbr: wp.array(dtype=wp.int32),
+                     nbr_count: wp.array(dtype=wp.int32), x_ref: wp.array(dtype=vec2),
+                     errors: wp.array(dtype=wp.int32)):
+        """Verlet list of disk i: every disk j of its replica with |r_ij| < r_i + r_j + skin."""
+        p = x[i]
+        ri = radius[i]
+        count = int(0)
+        for j in range(lo, hi):
+            if j != i:
+                d = min_image(p - x[j], L, Ly)
+                rl = ri + radius[j] + skin
+                if wp.dot(d, d) < rl * rl:
+                    if count < max_nbr:
+                        nbr[i * max_nbr + count] = j
+                    count += 1
+        if count > max_nbr:
+            wp.atomic_add(errors, ERR_NEIGHBOR_OVERFLOW, 1)
+            errors[N_ERRORS + ERR_NEIGHBOR_OVERFLOW] = i
+            count = max_nbr
+        nbr_count[i] = count
+        x_ref[i] = p
+
+    @kernel
+    def fused_steps(
+        nsteps: int,
+        B: int,
+        rep_start: wp.array(dtype=wp.int32),
+        active: wp.array(dtype=wp.int32),
+        rep_flag: wp.array(dtype=wp.int64),
+        global_flag: wp.array(dtype=wp.int32),
+        n_builds: wp.array(dtype=wp.int64),
+        skin: real,
+        # Model:
+        radius: wp.array(dtype=real),
+        mass: wp.array(dtype=real),
+        inertia: wp.array(dtype=real),
+        inv_mass: wp.array(dtype=real),
+        inv_inertia: wp.array(dtype=real),
+        replica: wp.array(dtype=wp.int32),
+        rep_g: wp.array(dtype=vec2),
+        rep_kn: wp.array(dtype=real),
+        rep_etan: wp.array(dtype=real),
+        rep_kt: wp.array(dtype=real),
+        rep_etat: wp.array(dtype=real),
+        rep_mu: wp.array(dtype=real),
+        L: real,
+        Ly: real,
+        floor_n: int,
+        floor_spacing: real,
+        floor_radius: real,
+        floor_mass: real,
+        dt: real,
+        lead: real,
+        K: int,
+        # State:
+        x: wp.array(dtype=vec2),
+        v: wp.array(dtype=vec2),
+        w: wp.array(dtype=real),
+        a: wp.array(dtype=vec2),
+        alpha: wp.array(dtype=real),
+        b: wp.array(dtype=vec2),
+        beta3: wp.array(dtype=real),
+        step: wp.array(dtype=wp.int64),
+        nbr: wp.array(dtype=wp.int32),
+        nbr_count: wp.array(dtype=wp.int32),
+        max_nbr: int,
+        x_ref: wp.array(dtype=vec2),
+        c_partner: wp.array(dtype=wp.int32),
+        c_ut: wp.array(dtype=real),
+        c_count: wp.array(dtype=wp.int32),
+        # outputs:
+        f: wp.array(dtype=vec2),
+        tau: wp.array(dtype=real),
+        obs_pp_steps: wp.array(dtype=wp.int64),
+        obs_fl_steps: wp.array(dtype=wp.int64),
+        obs_multi_steps: wp.array(dtype=wp.int64),
+        obs_pp_begun: wp.array(dtype=wp.int64),
+        obs_fl_begun: wp.array(dtype=wp.int64),
+        obs_energy: wp.array(dtype=wp.float64),
+        errors: wp.array(dtype=wp.int32),
+    ):
+        """``nsteps`` steps of replica ``rep`` (the same sequence as Simulation._launch_steps):
+        Gear: predict (first step), then per step [rebuild?] forces, correct (+ predict of the
+        next step unless last); AB2: [rebuild?] forces, update; Verlet: kick-drift (first),
+        then [rebuild?] forces, kick (+ kick-drift unless last)."""
+        rep, lane = wp.tid()
+        if active[rep] == 0:
+            return
+        lo = rep_start[rep]
+        hi = rep_start[rep + 1]
+        step0 = step[0]
+        pending = global_flag[0]  # a rebuild asked for by the per-disk kernels (or the host)
+        half_skin = real(0.5) * skin
+        g = rep_g[rep]
+        for s in range(nsteps):
+            gstep = step0 + wp.int64(s)
+            par = int(gstep % wp.int64(2))
+            if s == 0:
+                if wp.static(GEAR):
+                    for i in range(lo + lane, hi, B):
+                        xp, vp, ap, wpr, alp = gear_predicted(x[i], v[i], a[i], b[i], w[i], alpha[i], beta3[i], dt,
+                                                              L, Ly)
+                        x[i] = xp
+                        request_rebuild(xp, x_ref[i], L, Ly, half_skin, rep_flag, rep, gstep)
+                        v[i] = vp
+                        a[i] = ap
+                        w[i] = wpr
+                        alpha[i] = alp
+                    block_sync()
+                if wp.static(VERLET):
+                    for i in range(lo + lane, hi, B):
+                        vh, wh = verlet_half_kick(v[i], w[i], a[i], alpha[i], dt)
+                        v[i] = vh
+                        w[i] = wh
+                        xn = wrap_position(x[i] + dt * vh, L, Ly)
+                        x[i] = xn
+                        request_rebuild(xn, x_ref[i], L, Ly, half_skin, rep_flag, rep, gstep)
+                    block_sync()
+            # every lane reads the request after the barrier that ended the last position writes,
+            # and the next write comes after the force barrier below: all lanes agree
+            if rep_flag[rep] == gstep or (s == 0 and pending != 0):
+                for i in range(lo + lane, hi, B):
+                    rebuild_disk(i, lo, hi, x, radius, L, Ly, skin, max_nbr, nbr, nbr_count, x_ref, errors)
+                if lane == 0:
+                    wp.atomic_add(n_builds, 0, wp.int64(1))
+                # no barrier: a lane's forces read only its own disks' lists
+            for i in range(lo + lane, hi, B):
+                disk_forces(
+                    i, par, radius, mass, replica, rep_kn, rep_etan, rep_kt, rep_etat, rep_mu, L, Ly,
+                    floor_n, floor_spacing, floor_radius, floor_mass, dt, lead, 1, K, x, v, w, nbr, nbr_count,
+                    max_nbr, c_partner, c_ut, c_count, f, tau, obs_pp_steps, obs_fl_steps, obs_multi_steps,
+                    obs_pp_begun, obs_fl_begun, errors,
+                )
+            block_sync()
+            last = s == nsteps - 1
+            due = gstep + wp.int64(1)
+            for i in range(lo + lane, hi, B):
+                if wp.static(GEAR):
+                    xc, vc, ac, bc, wc, alc, btc = gear_corrected(
+                        f[i], tau[i], inv_mass[i], inv_inertia[i], g, x[i], v[i], a[i], b[i], w[i], alpha[i],
+                        beta3[i], dt, L, Ly,
+                    )
+                    obs_energy[i] = obs_energy[i] + wp.float64(energy(mass[i], inertia[i], vc, wc))
+                    if last:
+                        x[i] = xc
+                        v[i] = vc
+                        a[i] = ac
+                        w[i] = wc
+                        alpha[i] = alc
+                    else:
+                        xp, vp, ap, wpr, alp = gear_predicted(xc, vc, ac, bc, wc, alc, btc, dt, L, Ly)
+                        x[i] = xp
+                        request_rebuild(xp, x_ref[i], L, Ly, half_skin, rep_flag, rep, due)
+                        v[i] = vp
+                        a[i] = ap
+                        w[i] = wpr
+                        alpha[i] = alp
+                    b[i] = bc
+                    beta3[i] = btc
+                if wp.static(AB2):
+                    an = accel(f[i], inv_mass[i], g)
+                    al = tau[i] * inv_inertia[i]
+                    ap = a[i]
+                    alp = alpha[i]
+                    vo = v[i]
+                    vn = vo + dt * (real(1.5) * an - real(0.5) * ap)
+                    wn = w[i] + dt * (real(1.5) * al - real(0.5) * alp)
+                    xn = wrap_position(x[i] + real(0.5) * dt * (vo + vn), L, Ly)
+                    x[i] = xn
+                    request_rebuild(xn, x_ref[i], L, Ly, half_skin, rep_flag, rep, due)
+                    v[i] = vn
+                    w[i] = wn
+                    a[i] = an
+                    alpha[i] = al
+                    obs_energy[i] = obs_energy[i] + wp.float64(energy(mass[i], inertia[i], vn, wn))
+                if wp.static(VERLET):
+                    an = accel(f[i], inv_mass[i], g)
+                    aln = tau[i] * inv_inertia[i]
+                    vn, wn = verlet_half_kick(v[i], w[i], an, aln, dt)
+                    a[i] = an
+                    alpha[i] = aln
+                    obs_energy[i] = obs_energy[i] + wp.float64(energy(mass[i], inertia[i], vn, wn))
+                    if last:
+                        v[i] = vn
+                        w[i] = wn
+                    else:
+                        vh, wh = verlet_half_kick(vn, wn, an, aln, dt)
+                        v[i] = vh
+                        w[i] = wh
+                        xn = wrap_position(x[i] + dt * vh, L, Ly)
+                        x[i] = xn
+                        request_rebuild(xn, x_ref[i], L, Ly, half_skin, rep_flag, rep, due)
+            block_sync()
+
+    @kernel
+    def fused_finish(nsteps: int, step: wp.array(dtype=wp.int64), global_flag: wp.array(dtype=wp.int32)):
+        step[0] = step[0] + wp.int64(nsteps)
+        global_flag[0] = 0
+
+    return FusedSet(steps=fused_steps, finish=fused_finish)

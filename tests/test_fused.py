@@ -1,0 +1,158 @@
+"""The fused per-system path (one kernel per block of steps, one thread block per replica) against
+the per-disk graph path, and its own mechanics: in-kernel list rebuilds, rebuild requests that
+cross launches, frozen replicas, checkpoints, and the automatic choice (issue 4)."""
+
+import numpy as np
+import pytest
+
+from warpgran import material as M
+from warpgran import scene as S
+from warpgran.engine import Simulation, SimulationError
+from warpgran.material import ParameterError
+
+INTEGRATORS = ("ab2", "gear3", "verlet")
+
+
+def _run(sc, mat, steps, **kw):
+    sim = Simulation(sc, mat, dt=1e-4, **kw)
+    sim.run(steps)
+    return sim
+
+
+@pytest.mark.parametrize("integrator", INTEGRATORS)
+def test_fused_equals_graph_bit_for_bit_with_the_same_list(table61, integrator):
+    """With a skin so wide that the list built at the start is never rebuilt, both paths sum the
+    same neighbours in the same order through the same wp.funcs: equal to the last bit."""
+    sc = S.slope(50, 0.45, floor="bumpy", n_s=50, seed=3)
+    runs = [_run(sc, table61, 1500, integrator=integrator, path=p, skin=4.0) for p in ("graph", "fused")]
+    assert runs[0].n_builds == runs[1].n_builds == 1
+    for key in ("x", "v", "omega"):
+        assert np.array_equal(runs[0].state()[key], runs[1].state()[key]), key
+    o0, o1 = runs[0].observables(), runs[1].observables()
+    for f in ("steps_pp", "steps_floor", "steps_multi", "begun_pp", "begun_floor", "energy_sum"):
+        assert np.array_equal(getattr(o0, f), getattr(o1, f)), f
+
+
+@pytest.mark.parametrize("integrator", INTEGRATORS)
+def test_fused_rebuilds_keep_the_trajectory(table61, integrator):
+    """A thin skin (0.05) forces many in-kernel rebuilds (all-pairs search) while the disks land
+    and collide; the trajectory stays that of the graph path (cell list): measured identical to
+    the last bit on the CPU for this scene (the all-pairs order happens to match), asserted to 1e-9."""
+    sc = S.slope(50, 0.45, floor="bumpy", n_s=50, seed=3)
+    runs = [_run(sc, table61, 20000, integrator=integrator, path=p, skin=0.05) for p in ("graph", "fused")]
+    assert runs[1].n_builds > 20
+    for key in ("x", "v", "omega"):
+        np.testing.assert_allclose(runs[1].state()[key], runs[0].state()[key], rtol=0, atol=1e-9)
+    assert runs[0].observables().begun_pp.sum() == runs[1].observables().begun_pp.sum() > 0
+
+
+@pytest.mark.parametrize("integrator", INTEGRATORS)
+def test_rebuild_requests_cross_launch_boundaries(table61, integrator):
+    """One step per launch (block = 1) must give the blocks-of-100 trajectory: a rebuild asked for
+    by the last update of a launch is honoured by the next launch."""
+    sc = S.slope(20, 0.45, floor="bumpy", n_s=20, seed=1)
+    a = _run(sc, table61, 10000, integrator=integrator, path="fused", skin=0.05, block=1)
+    b = _run(sc, table61, 10000, integrator=integrator, path="fused", skin=0.05, block=100)
+    assert a.n_builds == b.n_builds > 5
+    for key in ("x", "v", "omega"):
+        assert np.array_equal(a.state()[key], b.state()[key]), key
+
+
+def test_fused_batch_replica_equals_the_system_alone(table61):
+    """Issue 4's batched-equals-single check on the fused path: each replica of a batch (own
+    angle, material, seed) follows the trajectory of the same system run alone, bit for bit."""
+    scenes = [S.slope(20, st, floor="bumpy", n_s=20, seed=sd) for st, sd in ((0.45, 0), (0.3, 1), (0.45, 2))]
+    mats = [table61, M.from_restitution(0.5, 0.9, 5e4, 0.3), table61]
+    batch = Simulation(S.Scene.stack(scenes), mats, integrator="gear3", dt=1e-4, path="fused", skin=0.1)
+    batch.run(3000)
+    sb = batch.state()
+    for r, (sc, mat) in enumerate(zip(scenes, mats)):
+        single = Simulation(sc, mat, integrator="gear3", dt=1e-4, path="fused", skin=0.1)
+        single.run(3000)
+        sel = batch.scene.replica == r
+        for key in ("x", "v", "omega"):
+            assert np.array_equal(sb[key][sel], single.state()[key]), f"replica {r} {key}"
+
+
+def test_frozen_replica_stays_put_while_the_others_run(table61):
+    scenes = [S.slope(20, 0.45, floor="bumpy", n_s=20, seed=sd) for sd in (0, 1)]
+    batch = Simulation(S.Scene.stack(scenes), table61, integrator="gear3", dt=1e-4, path="fused")
+    batch.run(500)
+    before = batch.state()
+    batch.set_active([True, False])
+    batch.run(1000)
+    after = batch.state()
+    frozen = batch.scene.replica == 1
+    for key in ("x", "v", "omega"):
+        assert np.array_equal(after[key][frozen], before[key][frozen])
+    single = Simulation(scenes[0], table61, integrator="gear3", dt=1e-4, path="fused")
+    single.run(1500)
+    assert np.array_equal(after["x"][~frozen], single.state()["x"])
+    batch.set_active([True, True])
+    batch.run(100)
+    assert not np.array_equal(batch.state()["x"][frozen], after["x"][frozen])
+
+
+def test_freezing_needs_the_fused_path(table61):
+    sc = S.Scene.stack([S.slope(20, 0.45, floor="bumpy", n_s=20, seed=sd) for sd in (0, 1)])
+    sim = Simulation(sc, table61, integrator="gear3", dt=1e-4, path="graph")
+    sim.set_active([True, True])  # nothing frozen: fine on any path
+    with pytest.raises(ParameterError, match="fused"):
+        sim.set_active([True, False])
+    with pytest.raises(ParameterError, match="2 replicas"):
+        sim.set_active([True])
+
+
+def test_fused_checkpoint_resume_is_bit_exact(table61):
+    sc = S.slope(50, 0.45, floor="bumpy", n_s=50, seed=2)
+    ref = _run(sc, table61, 3000, integrator="ab2", path="fused", skin=0.05)
+    first = _run(sc, table61, 1550, integrator="ab2", path="fused", skin=0.05)
+    cp = first.checkpoint()
+    second = Simulation(sc, table61, dt=1e-4, integrator="ab2", path="fused", skin=0.05)
+    second.restore(cp)
+    second.run(1450)
+    for key in ("x", "v", "omega"):
+        assert np.array_equal(second.state()[key], ref.state()[key]), key
+
+
+@pytest.mark.parametrize("src,dst", [("fused", "graph"), ("graph", "fused")])
+def test_checkpoint_moves_between_paths(table61, src, dst):
+    """A checkpoint of one path resumes on the other (with a forced rebuild: equal to round-off
+    over a short window rather than bit for bit)."""
+    sc = S.slope(50, 0.45, floor="bumpy", n_s=50, seed=2)
+    ref = _run(sc, table61, 3000, integrator="ab2", path=src, skin=0.05)
+    first = _run(sc, table61, 1500, integrator="ab2", path=src, skin=0.05)
+    second = Simulation(sc, table61, dt=1e-4, integrator="ab2", path=dst, skin=0.05)
+    second.restore(first.checkpoint())
+    second.run(1500)
+    np.testing.assert_allclose(second.state()["x"], ref.state()["x"], rtol=0, atol=1e-9)
+
+
+def test_fused_forces_readout_after_fused_steps(table61):
+    """evaluate_forces (per-disk kernels) after fused blocks sees a valid list (forced rebuild)."""
+    sc = S.slope(50, 0.45, floor="bumpy", n_s=50, seed=2)
+    sims = [_run(sc, table61, 4000, integrator="gear3", path=p, skin=0.05) for p in ("graph", "fused")]
+    f0, t0 = sims[0].evaluate_forces()
+    f1, t1 = sims[1].evaluate_forces()
+    np.testing.assert_allclose(f1, f0, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(t1, t0, rtol=0, atol=1e-9)
+
+
+def test_fused_detects_overflow_and_divergence(table61):
+    sc = S.Scene(L=20.0, x=[[9.0, 5.0], [9.999, 5.0], [10.998, 5.0]], v=np.zeros((3, 2)), omega=np.zeros(3),
+                 diameter=np.ones(3), gravity=[[0.0, 0.0]])
+    with pytest.raises(SimulationError, match="contact-slot overflow: disk 1"):
+        Simulation(sc, table61, contact_capacity=1, path="fused").run(10)
+    mat = M.from_restitution(0.7, 0.7, 5e4, 0.5)
+    with pytest.raises(SimulationError, match="dt"):
+        Simulation(S.binary_collision(v_rel=1.0), mat, dt=2.0 * mat.tau_c, force_dt=True, path="fused").run(100)
+
+
+def test_automatic_path_choice(table61):
+    small = Simulation(S.slope(20, 0.45, floor="bumpy", n_s=20, seed=0), table61, dt=1e-4)
+    assert small.path == "fused"
+    big = Simulation(S.slope(100, 0.45, floor="bumpy", n_s=100, seed=0), table61, dt=1e-4)
+    assert big.path == "graph"  # the CPU limit is Simulation.FUSED_MAX_N["cpu"] disks per replica
+    assert Simulation.FUSED_MAX_N["cpu"] < 100
+    with pytest.raises(ParameterError, match="path = 'warp' is invalid"):
+        Simulation(S.binary_collision(v_rel=1.0), table61, path="warp")
