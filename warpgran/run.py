@@ -240,7 +240,12 @@ def _simulate(cfg, run_dir: str, stop_after_rows: int | None = None) -> dict:
             decided = False
             if cfg.run.stop_when == "phase_decided":
                 e_max = np.maximum(e_max, e_rep)
-                decided = bool(np.all((e_max > phase["e_accelerated"]) | (e_rep < phase["e_stopped"])))
+                done = (e_max > phase["e_accelerated"]) | (e_rep < phase["e_stopped"])
+                decided = bool(np.all(done))
+                if sim.path == "fused" and done.any() and not decided:
+                    # freeze the decided replicas: an accelerated one would otherwise run on until
+                    # its speed overflows a step (and costs compute the undecided ones could use)
+                    sim.set_active(~done)
             if (rows_per_snap and (sim.step // n_every) % rows_per_snap == 0) or sim.step == total or decided:
                 record_snapshot(st, obs)
             now = time.perf_counter()
