@@ -68,6 +68,42 @@ def main() -> int:
     E = sim.mean_energy()[0]
     # CPU reference, same seed: E(t=2) = 1.1642 (chaotic, so only roughly equal)
     report("long slope E(t=2)", abs(E - 1.1642) < 0.05, f"E = {E:.4f} (CPU: 1.1642)")
+    # the fused per-system kernel (one thread block per replica) against the per-disk graph path
+    for integ in ("ab2", "gear3", "verlet"):
+        sc = S.slope(50, 0.45, floor="bumpy", n_s=50, seed=3)
+        res = {}
+        for path in ("graph", "fused"):
+            s = Simulation(sc, mat, integrator=integ, device=dev, path=path, skin=4.0)
+            s.run(1500)
+            res[path] = s.state()["x"]
+        d = np.abs(res["graph"] - res["fused"]).max()
+        report(f"fused = graph, same list ({integ})", d < 1e-10, f"max |dx| = {d:.2e}")
+        res = {}
+        for path in ("graph", "fused"):
+            s = Simulation(sc, mat, integrator=integ, device=dev, path=path, skin=0.05)
+            s.run(20000)
+            res[path] = (s.state()["x"], s.n_builds)
+        d = np.abs(res["graph"][0] - res["fused"][0]).max()
+        report(f"fused = graph with rebuilds ({integ})", d < 1e-8,
+               f"max |dx| = {d:.2e}, builds {res['graph'][1]} / {res['fused'][1]}")
+    sc = S.slope(1000, 0.45, floor="bumpy", n_s=1000, seed=0)
+    es = {}
+    for path in ("graph", "fused"):
+        s = Simulation(sc, mat, integrator="gear3", device=dev, path=path)
+        s.run(20000)
+        es[path] = s.mean_energy()[0]
+    report("long slope fused vs graph E(t=2)", abs(es["fused"] / es["graph"] - 1) < 0.02,
+           f"E fused {es['fused']:.5f}, graph {es['graph']:.5f}")
+    scenes = [S.slope(20, 0.45, floor="bumpy", n_s=20, seed=sd) for sd in (0, 1)]
+    b = Simulation(S.Scene.stack(scenes), mat, integrator="gear3", device=dev, path="fused")
+    b.run(500)
+    x0 = b.state()["x"]
+    b.set_active([True, False])
+    b.run(1000)
+    x1 = b.state()["x"]
+    sel = b.scene.replica == 1
+    report("frozen replica stays put (fused)", np.array_equal(x0[sel], x1[sel]) and not np.array_equal(x0[~sel], x1[~sel]),
+           "replica 1 frozen, replica 0 ran")
     return 0 if ok else 1
 
 
