@@ -30,7 +30,9 @@ The rule (eqs. 3.9-3.15), for an approaching pair (v_n < 0):
 
 Everything is vectorised: vectors have shape (..., 2), scalars (...); parameters broadcast.
 Pairs that are not approaching (v_n >= 0) are returned unchanged (no impulse). The module is pure
-NumPy (no engine import) so that an event-driven engine can use it.
+NumPy (no engine import) so that the event-driven engine (:mod:`warpgran.event_driven`) uses the
+same rule: :func:`impulse_core` is written once and called by both, on arrays here and on Python
+floats there.
 
 The DEM comparison (:func:`dem_binary_collisions`, :func:`collision_angle_scan`) runs the soft-disk
 engine on :func:`warpgran.scene.binary_collision` set-ups for the hard-sphere limit check of
@@ -59,7 +61,9 @@ import math
 import numpy as np
 
 __all__ = [
+    "impulse_core",
     "reduced_masses",
+    "wall_reduced_masses",
     "contact_velocity",
     "tan_gamma_0",
     "gamma_0",
@@ -101,6 +105,33 @@ def reduced_masses(m_i=1.0, m_j=1.0, sigma_i=1.0, sigma_j=1.0, I_i=None, I_j=Non
     M = m_i * m_j / (m_i + m_j)
     Mp = 1.0 / (1.0 / M + 0.25 * (sigma_i**2 / I_i + sigma_j**2 / I_j))
     return M, Mp
+
+
+def wall_reduced_masses(m_i=1.0, sigma_i=1.0, I_i=None):
+    """(M, M') against a fixed body (the flat floor, a fixed floor disk): eq. 3.14 with m_j, I_j -> inf,
+    M = m_i and 1/M' = 1/m_i + sigma_i^2 / (4 I_i) (M' = m_i/3 for a uniform disk)."""
+    m_i, sigma_i = np.asarray(m_i, float), np.asarray(sigma_i, float)
+    I_i = m_i * sigma_i**2 / 8.0 if I_i is None else np.asarray(I_i, float)
+    return m_i, 1.0 / (1.0 / m_i + 0.25 * sigma_i**2 / I_i)
+
+
+def impulse_core(v_n, v_t, M, M_prime, e_n, beta, mu, minimum=np.minimum, absolute=np.abs, sign=np.sign):
+    """(J_n, J_t): the normal and tangential parts of J, the momentum change of particle i, for a
+    contact-point relative velocity (v_n, v_t) (eqs. 3.9-3.15 in the branch-free form of the module
+    docstring):
+
+        J_n = -M (1 + e_n) min(v_n, 0)                                  (3.9; 0 unless approaching)
+        J_t = -sign(v_t) min(M' (1 + beta) |v_t|, mu J_n)               (3.13 / 3.11 switched at gamma_0, 3.15)
+
+    The one place the rule is written. The vectorised oracle (:func:`ihs_impulse`) calls it with the
+    NumPy functions (the defaults); the event-driven engine (:mod:`warpgran.event_driven`) calls it
+    on Python floats with ``minimum=min, absolute=abs`` and a scalar sign, which is ~20x faster per
+    collision than NumPy scalars. A fixed partner (the floor) enters through M, M' of
+    :func:`wall_reduced_masses`.
+    """
+    j_n = -M * (1.0 + e_n) * minimum(v_n, 0.0)
+    j_t = -sign(v_t) * minimum(M_prime * (1.0 + beta) * absolute(v_t), mu * j_n)
+    return j_n, j_t
 
 
 def contact_velocity(c_i, c_j, w_i, w_j, n, sigma_i=1.0, sigma_j=1.0):
@@ -148,11 +179,11 @@ def ihs_impulse(c_i, c_j, w_i, w_j, n, e_n, beta, mu, m_i=1.0, m_j=1.0, sigma_i=
     v_n, v_t = contact_velocity(c_i, c_j, w_i, w_j, n, sigma_i, sigma_j)
     M, Mp = reduced_masses(m_i, m_j, sigma_i, sigma_j, I_i, I_j)
     approaching = v_n < 0
-    j_n = np.where(approaching, -M * (1.0 + np.asarray(e_n, float)) * v_n, 0.0)  # eq. 3.9
-    j_stick = Mp * (1.0 + np.asarray(beta, float)) * np.abs(v_t)  # |J'_t|, eq. 3.13
-    j_slide = np.asarray(mu, float) * j_n  # |J_t|, eqs. 3.10-3.11
-    sliding = approaching & (j_slide < j_stick)  # gamma < gamma_0 (eq. 3.15)
-    j_t = np.where(approaching, -np.sign(v_t) * np.minimum(j_stick, j_slide), 0.0)
+    e_n, beta, mu = (np.asarray(x, float) for x in (e_n, beta, mu))
+    j_n, j_t = impulse_core(v_n, v_t, M, Mp, e_n, beta, mu)  # eqs. 3.9, 3.11/3.13, 3.15
+    j_n = np.where(approaching, j_n, 0.0)
+    j_t = np.where(approaching, j_t, 0.0)  # (guards mu = inf times J_n = 0)
+    sliding = approaching & (mu * j_n < Mp * (1.0 + beta) * np.abs(v_t))  # gamma < gamma_0 (eq. 3.15)
     J = j_n[..., None] * n + j_t[..., None] * t
     return J, j_n, j_t, sliding
 
@@ -199,8 +230,7 @@ def post_collision_relative_velocity(psi, e_n, beta, mu, v=1.0, M=0.5, M_prime=N
     Mp = M / 3.0 if M_prime is None else np.asarray(M_prime, float)
     v_n = -v * np.cos(psi)
     v_t = v * np.sin(psi)
-    j_n = -M * (1.0 + e_n) * v_n
-    j_t = -np.sign(v_t) * np.minimum(Mp * (1.0 + beta) * np.abs(v_t), mu * j_n)
+    _, j_t = impulse_core(v_n, v_t, M, Mp, e_n, beta, mu)
     return -e_n * v_n, v_t + j_t / Mp
 
 
