@@ -113,6 +113,25 @@ class SweepConf:
 
 
 @dataclass
+class EventDrivenConf:
+    """The inelastic hard-disk model's own parameters (``engine=event_driven``; see
+    :class:`warpgran.event_driven.HardDiskModel`, docs/event_driven.md). e_n, beta, mu come from
+    the material group."""
+
+    e_w: Optional[float] = None  # floor restitution; null: the DEM's k_n -> inf limit (0.778 at e_n = 0.7)
+    beta_w: Optional[float] = None  # floor tangential restitution; null: the DEM's
+    t_c: float = 1.0e-3  # TC model time (Luding & McNamara 1998) and collapse-detection window
+    tc_model: bool = True  # false: the pure hard-disk model, a collapse stops the run
+    collapse_count: int = 10  # consecutive collisions within t_c that make a collapse episode
+    v_rest: float = 1.0e-3  # below this take-off speed a disk stays on the flat floor (or rests in a pocket)
+    pocket_tol: float = 1.0e-3  # how close to a pocket's equilibrium a collapsing disk is put at rest
+    step_unit: float = 1.0e-6  # time unit of the store's step counters (its dt)
+
+
+ENGINES = ("dem", "event_driven")
+
+
+@dataclass
 class ExperimentConf:
     name: str = "adhoc"
     description: str = "a run composed from the groups, without an experiment file"
@@ -130,6 +149,10 @@ class Config:
     output: OutputConf = field(default_factory=OutputConf)
     sweep: SweepConf = field(default_factory=SweepConf)
     experiment: ExperimentConf = field(default_factory=ExperimentConf)
+    # dem: soft disks (warpgran.engine); event_driven: inelastic hard disks (warpgran.event_driven).
+    # material.k_n=inf (the hard-sphere limit) runs on event_driven.
+    engine: str = "dem"
+    event_driven: EventDrivenConf = field(default_factory=EventDrivenConf)
     scale: str = "ci"
     scales: dict = field(default_factory=dict)  # scale name -> overrides, merged by apply_scale
     resume: Optional[str] = None
@@ -242,9 +265,29 @@ def replica_table(cfg) -> list[dict]:
     return rows
 
 
+def engine_of(cfg) -> str:
+    """The engine a config runs on: ``engine`` (dem | event_driven); material.k_n = inf is the
+    hard-disk limit and selects event_driven (an explicit ``engine=dem`` with it is refused)."""
+    eng = cfg.get("engine", "dem") or "dem"
+    if eng not in ENGINES:
+        raise ParameterError(f"engine = {eng!r} is invalid: allowed values are {', '.join(ENGINES)}")
+    k_n = cfg.get("material", {}).get("k_n")
+    if k_n is not None and math.isinf(float(k_n)):
+        if float(k_n) < 0:
+            raise ParameterError(f"material.k_n = {k_n} is invalid: allowed range is k_n > 0")
+        explicit = [o for o in (cfg.get("overrides") or []) if o.lstrip("+~").startswith("engine=")]
+        if eng == "dem" and any(o.split("=", 1)[1] == "dem" for o in explicit):
+            raise ParameterError("material.k_n = inf is invalid for engine=dem: the soft-disk engine needs a finite "
+                                 "k_n; allowed: engine=event_driven (the hard-disk model is the k_n -> inf limit)")
+        return "event_driven"
+    return eng
+
+
 def build(cfg):
     """(scene, materials, simulation kwargs) from a composed, scaled config. Raises
-    ParameterError naming the parameter, before anything is allocated on a device."""
+    ParameterError naming the parameter, before anything is allocated on a device.
+    For ``engine=event_driven`` the material is None (the hard-disk model is built by
+    :func:`warpgran.event_driven.from_config`, which calls this for the scene)."""
     run, integ = cfg.run, cfg.integrator
     if not (run.t_end > 0 and math.isfinite(run.t_end)):
         raise ParameterError(f"run.t_end = {run.t_end} is invalid: allowed range is t_end > 0")
@@ -262,7 +305,7 @@ def build(cfg):
         raise ParameterError(f"run.stop_when = {run.stop_when!r} is invalid: allowed none, phase_decided")
     if out.progress not in ("auto", "bar", "log", "none"):
         raise ParameterError(f"output.progress = {out.progress!r} is invalid: allowed auto, bar, log, none")
-    mat = make_material(cfg.material)
+    mat = make_material(cfg.material) if engine_of(cfg) == "dem" else None
     table = replica_table(cfg)
     scenes = []
     for row in table:

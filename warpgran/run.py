@@ -139,8 +139,14 @@ def _simulate(cfg, run_dir: str, stop_after_rows: int | None = None) -> dict:
     if resume:
         run_dir, cfg = _resume_config(resume)
     cfg = C.apply_scale(cfg)
-    scene, mat, kwargs = C.build(cfg)
-    sim = Simulation(scene, mat, **kwargs)  # validates dt and device before any kernel runs
+    if C.engine_of(cfg) == "event_driven":  # the inelastic hard-disk model (warpgran.event_driven)
+        from .event_driven import from_config
+
+        scene, mat, sim = from_config(cfg)  # validates the model before anything runs
+        log.info("engine=event_driven: %s", mat.describe())
+    else:
+        scene, mat, kwargs = C.build(cfg)
+        sim = Simulation(scene, mat, **kwargs)  # validates dt and device before any kernel runs
     total = int(round(cfg.run.t_end / sim.dt))
     n_every = max(1, int(round(cfg.output.every / sim.dt)))
     # snapshots every k rows (the snapshot cadence is rounded to a multiple of the row cadence)
@@ -177,8 +183,10 @@ def _simulate(cfg, run_dir: str, stop_after_rows: int | None = None) -> dict:
                 "physics": sim.physics, "seed": int(cfg.run.seed), "dt": sim.dt,
                 "floor": {"kind": scene.floor.kind, "diameter": scene.floor.diameter, "n_s": scene.floor.n_s},
                 "Ly": scene.Ly,
-                "material": {"k_n": mat.k_n, "eta_n": mat.eta_n, "k_t": mat.k_t, "eta_t": mat.eta_t, "mu": mat.mu,
-                             "e_n": mat.e_n, "beta": mat.beta, "tau_c": mat.tau_c, "tau_w": mat.tau_w},
+                "material": mat.store_attrs() if hasattr(mat, "store_attrs") else {
+                    "k_n": mat.k_n, "eta_n": mat.eta_n, "k_t": mat.k_t, "eta_t": mat.eta_t, "mu": mat.mu,
+                    "e_n": mat.e_n, "beta": mat.beta, "tau_c": mat.tau_c, "tau_w": mat.tau_w},
+                "engine": sim.physics.get("engine", "dem"),
                 "t_end": float(cfg.run.t_end), "total_steps": total, "replicas": C.replica_table(cfg),
             },
         )
@@ -296,6 +304,8 @@ def _simulate(cfg, run_dir: str, stop_after_rows: int | None = None) -> dict:
     metrics = run_analysis(cfg.experiment.analysis, run_dir, store_path, cfg, mat)
     metrics.update({"steps": sim.step, "wall_s": wall, "steps_per_s": sim.step / wall if wall > 0 else float("nan"),
                     "status": "complete"})
+    if hasattr(sim, "report"):  # event-driven: events, events/s, collapse episodes
+        metrics.update(sim.report())
     store.set_attrs(metrics=metrics)
     store.set_status("complete", "")
     with open(os.path.join(run_dir, "metrics.json"), "w") as fh:

@@ -50,6 +50,8 @@ __all__ = [
     "frictional_flow",
     "bouncing_ball",
     "hard_sphere_limit_collision",
+    "hard_sphere_limit_figure",
+    "bouncing_ball_limit_figure",
 ]
 
 
@@ -802,9 +804,10 @@ def bouncing_ball(run_dir, store_path, cfg, mat) -> dict:
     wall = mat.wall()
     e_w = wall.e
     n_c = int(round(n_cum[-1]))
-    settled = bool(y[-1] < r)
+    hard = math.isinf(mat.k_n)  # engine=event_driven: v_c is the model's rest threshold v_rest
+    settled = bool(y[-1] < r or (hard and abs(y[-1] - r) <= 1e-12))  # a hard disk at rest has y = r
     t_settle = float(t[int(np.flatnonzero(n_cum >= n_cum[-1])[0])])
-    v_c = _critical_impact_velocity(mat, g)
+    v_c = float(mat.v_c) if hard else _critical_impact_velocity(mat, g)
     est = 1 + math.ceil(math.log(v_c / v0) / math.log(e_w)) if 0 < v_c < v0 else 1
     out = {
         "n_c": n_c, "settled": settled, "t_settle": t_settle, "e_w": e_w, "tau_w": wall.tau,
@@ -826,7 +829,8 @@ def bouncing_ball(run_dir, store_path, cfg, mat) -> dict:
     axes[0].legend(frameon=False, fontsize=8)
     axes[0].set_title(f"bouncing ball, $k_n$ = {mat.k_n:.3g}: {n_c} collisions, $v_c$ = {v_c:.3g}, "
                       f"$e_w$ = {e_w:.4f}", fontsize=9)
-    axes[1].step(t, n_cum, where="post", color="C0", label="DEM (collisions_floor)")
+    axes[1].step(t, n_cum, where="post", color="C0",
+                 label="event-driven (collisions_floor)" if hard else "DEM (collisions_floor)")
     axes[1].step(t_imp, np.arange(1, t_imp.size + 1), where="post", color="k", lw=0.7, ls="--",
                  label="hard sphere (eq. 4.3)")
     axes[1].axvline(out["t_collapse_hard_sphere"], color="0.6", lw=0.7, ls=":")
@@ -917,6 +921,111 @@ def hard_sphere_limit_collision(run_dir, store_path, cfg, mat) -> dict:
     ax.legend(frameon=False, fontsize=8)
     fig.tight_layout()
     fig.savefig(os.path.join(run_dir, "ihs_convergence.png"), dpi=120)
+    plt.close(fig)
+    return out
+
+
+# ------------------------------------------------------------------ the hard-sphere limit, both models
+def _ed_split(rows, key="material.k_n"):
+    """(DEM rows with finite k_n, event-driven rows) of a sweep's completed jobs (sweep.collect)."""
+    dem, ed = [], []
+    for r in rows:
+        if r.get("status") != "complete" or "metrics" not in r:
+            continue
+        m = r["metrics"]
+        k = r["overrides"].get(key)
+        try:
+            k = float(k) if k is not None else None
+        except ValueError:
+            k = None
+        if m.get("engine") == "event_driven" or (k is not None and math.isinf(k)):
+            ed.append(r)
+        elif k is not None and k > 0:
+            dem.append((k, r))
+    return sorted(dem, key=lambda kr: kr[0]), ed
+
+
+def hard_sphere_limit_figure(rows, path: str, names=("E", "N_c", "N_w")) -> dict | None:
+    """Figure 4.5 (a, b) with the hard-disk model: E, N_c, N_w of the DEM jobs of a sweep against
+    1/k_n, and the event-driven job(s) (material.k_n = inf or engine=event_driven) as the
+    1/k_n -> 0 point at the left edge (drawn at a quarter of the smallest 1/k_n, the axis being
+    logarithmic), all with their block errors; the event-driven value is also drawn as a band
+    across the axis. Returns the numbers plotted, or None without both kinds of job."""
+    dem, ed = _ed_split(rows)
+    if not dem or not ed:
+        return None
+    plt = _plt()
+    inv = np.array([1.0 / k for k, _ in dem])
+    x0 = inv.min() / 4.0
+    fig, axes = plt.subplots(1, len(names), figsize=(3.4 * len(names), 3.2), squeeze=False)
+    out = {"inv_k_n": inv.tolist(), "event_driven_x": x0}
+    for ax, name in zip(axes[0], names):
+        y = np.array([r["metrics"].get(name, np.nan) for _, r in dem], float)
+        e = np.nan_to_num(np.array([r["metrics"].get(name + "_err", 0.0) or 0.0 for _, r in dem], float))
+        ax.errorbar(inv, y, yerr=e, marker="o", ms=4, lw=1, capsize=2, color="C0", label="DEM")
+        ye = np.array([r["metrics"].get(name, np.nan) for r in ed], float)
+        ee = np.nan_to_num(np.array([r["metrics"].get(name + "_err", 0.0) or 0.0 for r in ed], float))
+        ym, em = float(np.nanmean(ye)), float(np.sqrt(np.sum(ee**2)) / len(ee))
+        ax.errorbar([x0] * len(ye), ye, yerr=ee, marker="s", ms=5, lw=0, elinewidth=1, capsize=3, color="C3",
+                    label="event-driven (1/$k_n$ = 0)")
+        ax.axhspan(ym - em, ym + em, color="C3", alpha=0.12, lw=0)
+        ax.set_xscale("log")
+        ax.set_xlabel("$1/k_n$")
+        ax.set_title(name, fontsize=10)
+        out[name] = {"dem": y.tolist(), "dem_err": e.tolist(), "event_driven": ye.tolist(), "event_driven_err": ee.tolist()}
+    axes[0][0].legend(frameon=False, fontsize=7)
+    fig.suptitle("hard-sphere limit: DEM against the inelastic hard-disk model (left edge: 1/$k_n$ = 0)", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return out
+
+
+def bouncing_ball_limit_figure(rows, path: str) -> dict | None:
+    """Section 4.2 with both models: the DEM's collision count n_c against ln k_n (eq. 4.5, its
+    fit and the predicted slope 1 / (2 ln(1/e_w))), and the time at which the ball comes to rest
+    against 1/k_n with the event-driven collapse time (1/k_n = 0) and eq. 4.3's hard-sphere value
+    2 e_w v0 / (g (1 - e_w)) for this start. Returns the numbers, or None without DEM jobs."""
+    dem, ed = _ed_split(rows)
+    dem = [(k, r) for k, r in dem if "n_c" in r["metrics"]]
+    if len(dem) < 2:
+        return None
+    plt = _plt()
+    k = np.array([kk for kk, _ in dem])
+    n_c = np.array([r["metrics"]["n_c"] for _, r in dem], float)
+    t_s = np.array([r["metrics"]["t_settle"] for _, r in dem], float)
+    fit = fit_log_law(k, n_c)
+    m0 = dem[0][1]["metrics"]
+    out = {"k_n": k.tolist(), "n_c": n_c.tolist(), "t_settle": t_s.tolist(), "fit_slope": fit.slope,
+           "fit_slope_err": fit.slope_err, "log_law_slope": m0["log_law_slope"],
+           "t_collapse_hard_sphere": m0["t_collapse_hard_sphere"]}
+    fig, axes = plt.subplots(1, 2, figsize=(8, 3.4))
+    axes[0].plot(np.log(k), n_c, "o", color="C0", label="DEM")
+    xx = np.linspace(np.log(k).min(), np.log(k).max(), 50)
+    axes[0].plot(xx, fit.slope * xx + fit.intercept, "-", color="C0", lw=0.8,
+                 label=f"fit: slope {fit.slope:.2f} $\\pm$ {fit.slope_err:.2f}")
+    axes[0].plot(xx, m0["log_law_slope"] * (xx - xx[0]) + fit.slope * xx[0] + fit.intercept, "k--", lw=0.8,
+                 label=f"eq. 4.5: 1/(2 ln(1/$e_w$)) = {m0['log_law_slope']:.2f}")
+    axes[0].set_xlabel("ln $k_n$")
+    axes[0].set_ylabel("collisions before rest $n_c$")
+    inv = 1.0 / k
+    x0 = inv.min() / 4.0
+    axes[1].plot(inv, t_s, "o", color="C0", label="DEM: time of rest")
+    axes[1].axhline(m0["t_collapse_hard_sphere"], color="k", ls="--", lw=0.8,
+                    label="eq. 4.3: $2 e_w v_0 / (g (1 - e_w))$")
+    if ed:
+        te = [r["metrics"].get("t_first_rest") or r["metrics"]["t_settle"] for r in ed]  # exact, else the row
+        axes[1].plot([x0] * len(te), te, "s", color="C3", label="event-driven (1/$k_n$ = 0)")
+        out["event_driven_t_settle"] = te
+        out["event_driven_n_c"] = [r["metrics"]["n_c"] for r in ed]
+        axes[0].set_title(f"event-driven: {out['event_driven_n_c'][0]} bounces to v < v_rest", fontsize=8)
+    axes[1].set_xscale("log")
+    axes[1].set_xlabel("$1/k_n$")
+    axes[1].set_ylabel("t at rest")
+    for ax in axes:
+        ax.legend(frameon=False, fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
     plt.close(fig)
     return out
 
