@@ -91,7 +91,26 @@ def write_summary(sweep_dir: str) -> list[dict]:
                    "failed": [{"job": r["job"], "overrides": r["overrides"], "message": r["message"]}
                               for r in rows if r["status"] != "complete"]}, fh, indent=1, default=str)
     _plot(sweep_dir, rows, swept)
+    _hard_sphere_limit(sweep_dir, rows)
     return rows
+
+
+def _hard_sphere_limit(sweep_dir, rows) -> None:
+    """A sweep over material.k_n that includes the event-driven hard-disk model (k_n = inf) also
+    gets hard_sphere_limit.png (E, N_c, N_w with the 1/k_n -> 0 point) or, for the bouncing ball,
+    bouncing_ball_limit.png (eqs. 4.3, 4.5); see :mod:`warpgran.analysis.chapter4`."""
+    from .analysis import chapter4 as C4
+
+    ok = [r for r in rows if r.get("status") == "complete" and "metrics" in r]
+    if not ok:
+        return
+    if all("n_c" in r["metrics"] for r in ok):
+        res = C4.bouncing_ball_limit_figure(rows, os.path.join(sweep_dir, "bouncing_ball_limit.png"))
+    else:
+        res = C4.hard_sphere_limit_figure(rows, os.path.join(sweep_dir, "hard_sphere_limit.png"))
+    if res is not None:
+        with open(os.path.join(sweep_dir, "hard_sphere_limit.json"), "w") as fh:
+            json.dump(res, fh, indent=1, default=float)
 
 
 def _plot(sweep_dir, rows, swept):
@@ -112,6 +131,11 @@ def _plot(sweep_dir, rows, swept):
     if not metrics:
         return
     inv = par.endswith("k_n")  # the thesis plots against 1/k_n
+    if inv and any(math.isinf(x) for x in xs):  # k_n = inf (event-driven): hard_sphere_limit.png shows it
+        keep = [i for i, x in enumerate(xs) if not math.isinf(x)]
+        ok, xs = [ok[i] for i in keep], [xs[i] for i in keep]
+        if not ok:
+            return
     n = len(metrics)
     fig, axes = plt.subplots(1, n, figsize=(3.2 * n, 3.0), squeeze=False)
     for ax, m in zip(axes[0], metrics):
