@@ -1,0 +1,328 @@
+"""The event-driven inelastic hard-disk engine (warpgran.event_driven; thesis sections 3.2, 4.2, 4.3).
+
+Oracles: the parabola of free flight; the binary rule of eqs. 3.9-3.15 (warpgran.analysis.ihs,
+the chapter 4 oracle); the geometric series of the bouncing ball (eq. 4.3); the three-disk
+collapse of McNamara and Young (1D, collapse for e_n < 7 - 4 sqrt 3 = 0.072); conservation of
+energy for elastic smooth (and elastic perfectly rough) disks; the closed-form slide-then-roll
+motion on the flat floor; the DEM's quick-scale collisional flow.
+"""
+
+import json
+import math
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from warpgran import registry
+from warpgran import scene as S
+from warpgran.analysis import chapter4 as C4
+from warpgran.analysis import ihs
+from warpgran.event_driven import (
+    InelasticCollapse, HardDiskModel, EventDrivenSimulation, _quartic_entry, benchmark,
+)
+from warpgran.material import ParameterError
+from warpgran.run import simulate
+
+ELASTIC_SMOOTH = dict(e_n=1.0, beta=-1.0, mu=0.0, e_w=1.0, beta_w=-1.0, v_rest=0.0, pocket_tol=0.0)
+
+
+def one_disk(x, v, omega=0.0, g=(0.3, -1.0), floor="none", d=1.0, L=20.0):
+    return S.Scene(L=L, x=[x], v=[v], omega=[omega], diameter=[d], gravity=np.array([g]), floor=S.Floor(floor))
+
+
+# ----------------------------------------------------------------------------- kinematics
+def test_free_flight_is_the_parabola():
+    x0, v0, g = np.array([3.7, 40.0]), np.array([2.3, 7.0]), np.array([0.45, -0.893])
+    sim = EventDrivenSimulation(one_disk(x0, v0, omega=1.7, g=g, L=10.0), HardDiskModel(0.7, 0.7, 0.5))
+    for t in (0.5, 3.0, 7.25, 11.0):
+        sim.run_until(t)
+        s = sim.state()
+        want = x0 + v0 * t + 0.5 * g * t * t
+        want[0] %= 10.0
+        assert np.allclose(s["x"][0], want, atol=1e-11, rtol=0), (t, s["x"][0], want)
+        assert np.allclose(s["v"][0], v0 + g * t, atol=1e-12)
+        assert s["omega"][0] == 1.7
+    assert sim.n_crossings > 20 and sim.n_collisions == 0  # it crossed many cells, periodic in x
+
+
+def test_quartic_entry_time_against_numpy_roots():
+    rng = np.random.default_rng(7)
+    for _ in range(400):
+        p, q, s = rng.normal(size=2) * 2, rng.normal(size=2), rng.normal(size=2) * 0.5
+        c = [s @ s, 2 * q @ s, q @ q + 2 * p @ s, 2 * p @ q, p @ p - 1.0]
+        t = _quartic_entry(*c)
+        if c[4] <= 0 and c[3] < 0:
+            assert t == 0.0
+            continue
+        r = [z.real for z in np.roots(c) if abs(z.imag) < 1e-9 and z.real > 0 and np.polyval(np.polyder(c), z.real) < 0]
+        assert t == pytest.approx(min(r), rel=1e-10, abs=1e-12) if r else t == math.inf
+
+
+# ----------------------------------------------------------------------------- the rule
+@pytest.mark.parametrize("b,spin,diam", [(0.0, (0.0, 0.0), (1.0, 1.0)), (0.6, (2.0, -1.0), (1.0, 0.7)),
+                                         (0.9, (0.0, 0.0), (0.8, 1.0))])
+def test_binary_collision_follows_the_rule(b, spin, diam):
+    """Head-on, and oblique (sticking and sliding: gamma_0 of eq. 3.15 lies in between), unequal
+    sizes and spins: the post-collision state is ihs.ihs_collision's at the contact normal."""
+    e_n, beta, mu = 0.7, 0.7, 0.5
+    sc = S.binary_collision(v_rel=1.3, b=b, spin=spin, diameters=diam, gap=0.05)
+    sim = EventDrivenSimulation(sc, HardDiskModel(e_n, beta, mu))
+    x, v = sc.x.copy(), sc.v.copy()
+    dx, dv, R = x[0] - x[1], v[0] - v[1], 0.5 * sum(diam)
+    a, bb, c = dv @ dv, dx @ dv, dx @ dx - R * R
+    t_c = (-bb - math.sqrt(bb * bb - a * c)) / a  # the straight lines meet
+    sim.run_until(t_c + 0.5)
+    assert sim.n_collisions == 1
+    n = (x[0] + v[0] * t_c) - (x[1] + v[1] * t_c)
+    m = np.asarray(diam) ** 2
+    ref = ihs.ihs_collision(v[0], v[1], spin[0], spin[1], n, e_n, beta, mu, m[0], m[1], diam[0], diam[1])
+    s = sim.state()
+    assert np.allclose(s["v"], np.stack([ref[0], ref[1]]), atol=1e-12)
+    assert np.allclose(s["omega"], [ref[2], ref[3]], atol=1e-12)
+    vn, vt = ihs.contact_velocity(v[0], v[1], spin[0], spin[1], n, diam[0], diam[1])
+    sliding = mu * (1 + e_n) * abs(vn) < (1 + beta) / 3 * abs(vt) if diam == (1.0, 1.0) else None
+    if b == 0.9:
+        assert sliding is None or sliding
+
+
+def test_the_engine_and_the_oracle_share_the_rule():
+    """ihs.impulse_core on Python floats (the engine's call) equals the vectorised oracle."""
+    rng = np.random.default_rng(3)
+    vn, vt = -rng.random(200), rng.normal(size=200)
+    M, Mp = ihs.reduced_masses(1.0, 0.64, 1.0, 0.8)
+    ref = ihs.impulse_core(vn, vt, M, Mp, 0.7, 0.7, 0.5)
+    sign = lambda v: (v > 0) - (v < 0)  # noqa: E731
+    got = np.array([ihs.impulse_core(float(a), float(b), float(M), float(Mp), 0.7, 0.7, 0.5, min, abs, sign)
+                    for a, b in zip(vn, vt)])
+    assert np.allclose(got.T, np.stack(ref), atol=1e-15)
+
+
+# ----------------------------------------------------------------------------- collapse
+def test_bouncing_ball_follows_the_geometric_series_up_to_collapse():
+    """Eq. 4.3: impact times 0, then flights 2 e_w^k v0 / g; the pure model (tc_model=False)
+    reports the collapse just before t* = 2 e_w v0 / (g (1 - e_w))."""
+    model = HardDiskModel(0.7, 0.7, 0.5, tc_model=False, v_rest=0.0, t_c=1e-4)
+    sim = EventDrivenSimulation(S.ball_on_floor(v0=1.0), model, log_collisions=True)
+    with pytest.raises(InelasticCollapse, match="inelastic collapse") as exc:
+        sim.run_until(20.0)
+    e = sim.ew[0]
+    assert e == pytest.approx(0.7777, abs=1e-4)  # the DEM's flat-floor restitution, k_n -> inf
+    t = np.array([c[0] for c in sim.collision_log])
+    k = np.arange(1, t.size)
+    want = np.concatenate([[0.0], np.cumsum(2.0 * e**k)])
+    assert t.size > 30
+    assert np.abs(t - want).max() < 1e-12
+    t_star = C4.collapse_time_hard_sphere(e * 1.0, e)
+    ep = exc.value.episode
+    assert ep["disks"] == [0] and ep["floor"] == ["flat"] and ep["n_collisions"] == model.collapse_count
+    assert 0 < t_star - ep["t"] < model.collapse_count * model.t_c / (1 - e)
+    assert sim.collapses == [ep]
+
+
+def test_bouncing_ball_with_the_remedy_comes_to_rest_at_the_collapse_time():
+    sim = EventDrivenSimulation(S.ball_on_floor(v0=1.0, vx=0.3), HardDiskModel(0.7, 0.7, 0.5, v_rest=1e-3))
+    sim.run_until(12.0)
+    e = sim.ew[0]
+    n_expected = math.ceil(math.log(1e-3) / math.log(e))  # impacts until the take-off speed e_w^n v0 < v_rest
+    assert sim.n_collisions == n_expected
+    assert sim.t_first_rest == pytest.approx(C4.collapse_time_hard_sphere(e, e), abs=2 * 1e-3 / (1 - e))
+    s = sim.state()
+    assert sim.modes()[0] in (1, 2) and s["x"][0, 1] == 0.5 and s["v"][0, 1] == 0.0
+    assert s["v"][0, 0] + 0.5 * s["omega"][0] == pytest.approx(0.0, abs=1e-12)  # rolling without slip
+
+
+def three_in_a_line(e_n, tc_model):
+    x = np.array([[5.0, 5.0], [6.2, 5.0], [8.0, 5.0]])
+    v = np.array([[1.0, 0.0], [0.0, 0.0], [-1.0, 0.0]])
+    sc = S.Scene(L=20.0, x=x, v=v, omega=np.zeros(3), diameter=np.ones(3), gravity=np.zeros((1, 2)),
+                 floor=S.Floor("none"))
+    return EventDrivenSimulation(sc, HardDiskModel(e_n, -1.0, 0.0, e_w=1.0, beta_w=-1.0, tc_model=tc_model, t_c=1e-3))
+
+
+def test_three_disks_in_a_line_collapse_and_are_reported():
+    sim = three_in_a_line(0.05, tc_model=False)
+    with pytest.raises(InelasticCollapse) as exc:
+        sim.run_until(5.0)
+    ep = exc.value.episode
+    assert ep["disks"] == [0, 1, 2] and ep["floor"] == []
+    assert ep["window"] < 1e-2 and 0.5 < ep["t"] < 0.7
+    assert "t = " in str(exc.value) and "disk 0, disk 1, disk 2" in str(exc.value)
+    # above McNamara and Young's threshold 7 - 4 sqrt 3 the three separate after a few collisions
+    sim = three_in_a_line(0.1, tc_model=False)
+    sim.run_until(5.0)
+    v = sim.state()["v"][:, 0]
+    assert sim.n_collisions < 10 and v[0] <= v[1] <= v[2] and not sim.collapses
+
+
+def test_tc_model_prevents_the_collapse():
+    sim = three_in_a_line(0.05, tc_model=True)
+    sim.run_until(5.0)
+    v = sim.state()["v"][:, 0]
+    assert sim.n_tc > 0 and sim.n_collisions < 20 and v[0] <= v[1] <= v[2]  # they fly apart
+    assert np.sum(v) == pytest.approx(0.0, abs=1e-12)  # momentum
+
+
+def test_disk_comes_to_rest_in_a_pocket_of_the_bumpy_floor():
+    """Regime A (section 2.1): at sin theta = 0.05 a disk dropped near a pocket collapses into it
+    (TC contacts) and is put at rest there; a collision would release it."""
+    sc = S.slope(1, 0.05, floor="bumpy", n_s=8, alpha=0.3, seed=1)
+    sc.x[0, 0] = 3.0
+    sim = EventDrivenSimulation(sc, HardDiskModel(0.7, 0.7, 0.5))
+    sim.run_until(40.0)
+    assert sim.n_pocket >= 1 and sim.modes()[0] == 3
+    assert sim.kinetic_energy()[0] == 0.0 and sim.collapses
+    x = sim.state()["x"][0]
+    k = np.floor(x[0] / 1.002)
+    assert x[0] == pytest.approx((k + 0.5) * 1.002, abs=1e-9) and x[1] == pytest.approx(math.sqrt(1 - 0.501**2))
+
+
+def test_slide_then_roll_on_the_flat_floor():
+    """Sustained contact: slip s = v_x + r omega decays at g_x - 3 mu g_n until s = 0, then the
+    disk rolls at 2/3 g_x (closed forms)."""
+    st, mu = 0.2, 0.5
+    g = np.array([st, -math.sqrt(1 - st * st)])
+    sim = EventDrivenSimulation(one_disk([5.0, 0.5], [2.0, 0.0], g=g, floor="flat"), HardDiskModel(0.7, 0.7, mu))
+    sim._set_floor_mode(0)
+    sim._rebuild()
+    gn = -g[1]
+    a_slide = g[0] - mu * gn
+    t_roll = 2.0 / (3 * mu * gn - g[0])
+    sim.run_until(t_roll)
+    assert sim.state()["v"][0, 0] == pytest.approx(2.0 + a_slide * t_roll, abs=1e-12)
+    sim.run_until(t_roll + 2.0)
+    assert sim.modes()[0] == 2
+    assert sim.state()["v"][0, 0] == pytest.approx(2.0 + a_slide * t_roll + 2.0 / 3.0 * g[0] * 2.0, abs=1e-12)
+
+
+# ----------------------------------------------------------------------------- conservation
+@pytest.mark.parametrize("floor", ["flat", "bumpy"])
+def test_energy_is_conserved_for_elastic_smooth_disks(floor):
+    """e_n = e_w = 1, beta = beta_w = -1: kinetic + potential energy to round-off over thousands
+    of events (polydisperse, gravity along the slope, the floor's disks through the quartic)."""
+    kw = dict(L=30.0) if floor == "flat" else dict(n_s=30)
+    sc = S.slope(40, 0.2, floor=floor, diameters=(0.6, 1.0), alpha=6.0, seed=3, **kw)
+    rng = np.random.default_rng(1)
+    sc.v[:] = rng.normal(size=sc.v.shape)
+    sc.omega[:] = rng.normal(size=40)
+    sim = EventDrivenSimulation(sc, HardDiskModel(**ELASTIC_SMOOTH))
+    e0 = sim.total_energy()
+    sim.run_until(15.0)
+    assert sim.n_collisions > 400 and sim.n_events > 1500
+    assert abs(sim.total_energy() - e0) < 1e-12 * abs(e0) * 10, (sim.total_energy() - e0) / e0
+    st = sim.state()
+    after = S.Scene(L=sc.L, x=st["x"], v=st["v"], omega=st["omega"], diameter=sc.diameter, gravity=sc.gravity,
+                    floor=sc.floor)
+    assert not after.overlaps(tol=1e-9)
+
+
+def test_energy_is_conserved_for_elastic_rough_disks_and_a_restart_goes_on():
+    sc = S.gas(60, 12.0, 12.0, seed=2, spin=1.0, diameters=(0.7, 1.0))
+    model = HardDiskModel(1.0, 1.0, 1e9, e_w=1.0, beta_w=1.0, v_rest=0.0)
+    sim = EventDrivenSimulation(sc, model)
+    e0 = sim.kinetic_energy().sum()
+    sim.run_until(10.0)
+    assert sim.n_collisions > 300
+    assert sim.kinetic_energy().sum() == pytest.approx(e0, rel=1e-12)
+    ck = sim.checkpoint()
+    other = EventDrivenSimulation(sc, model)
+    other.restore(ck)
+    assert other.time == sim.time and other.n_collisions == sim.n_collisions
+    other.run_until(20.0)
+    assert other.kinetic_energy().sum() == pytest.approx(e0, rel=1e-12) and other.n_collisions > sim.n_collisions
+
+
+# ----------------------------------------------------------------------------- the app
+def run_ed(tmp_path, name, *over):
+    cfg = registry.compose(name, ["scale=ci", "output.progress=none", "engine=event_driven", *over])
+    d = tmp_path / name
+    m = simulate(cfg, str(d))
+    assert json.load(open(d / "metrics.json"))["status"] == "complete"
+    return m, d
+
+
+def test_collisional_flow_run_writes_the_dem_layout(tmp_path):
+    m, d = run_ed(tmp_path, "collisional_flow")
+    ds = xr.open_zarr(str(d / "run.zarr"), consolidated=False)
+    for k in ("energy", "collisions_pp", "collisions_floor", "energy_steps", "density", "x", "y", "omega", "floor_x"):
+        assert k in ds
+    assert ds.attrs["engine"] == "event_driven" and ds.attrs["material"]["k_n"] is None
+    for k in ("E", "N_c", "N_w", "t_c", "t_w", "E_err", "N_c_err", "profile_n"):
+        assert k in m
+    assert m["engine"] == "event_driven" and m["events"] > 1000 and m["events_per_s"] > 0
+    assert np.sum(m["profile_n"]) * 50.1 == pytest.approx(50.0, rel=0.02)
+    # E from the exact integral equals the mean of the instantaneous rows (1/2 time unit apart) roughly
+    assert m["E"] == pytest.approx(m["E_mean_window"], rel=0.15)
+
+
+def test_bouncing_ball_experiment_gives_the_collapse_time(tmp_path):
+    m, _ = run_ed(tmp_path, "bouncing_ball")
+    assert m["settled"] and m["t_first_rest"] == pytest.approx(m["t_collapse_hard_sphere"], abs=0.01)
+    assert m["n_c"] == m["n_c_estimate"] - 1 or m["n_c"] == m["n_c_estimate"]  # v_rest plays v_c's part
+
+
+@pytest.mark.parametrize("over,match", [
+    (["material.k_n=4e5"], "material.k_n"), (["run.dt=1e-4"], "run.dt"), (["event_driven.t_c=0"], "event_driven.t_c"),
+    (["event_driven.e_w=1.5"], "event_driven.e_w"), (["integrator=gear3"], "integrator"),
+    (["event_driven.collapse_count=1"], "collapse_count"), (["material.spec=springs"], "material.spec"),
+])
+def test_bad_hard_disk_parameters_stop_clearly(tmp_path, over, match):
+    cfg = registry.compose("collisional_flow", ["scale=ci", "engine=event_driven", *over])
+    with pytest.raises(ParameterError, match=match):
+        simulate(cfg, str(tmp_path / "x"))
+
+
+def test_k_n_inf_is_the_event_driven_engine(tmp_path):
+    from warpgran import config as C
+
+    assert C.engine_of(registry.compose("bouncing_ball", ["material.k_n=inf"])) == "event_driven"
+    with pytest.raises(ParameterError, match="engine=dem"):
+        C.engine_of(registry.compose("bouncing_ball", ["material.k_n=inf", "engine=dem"]))
+    with pytest.raises(ParameterError, match="engine"):
+        C.engine_of(registry.compose("bouncing_ball", ["engine=hard"]))
+
+
+def test_sweep_summary_puts_the_hard_disk_model_at_the_limit(tmp_path):
+    rows = [{"status": "complete", "overrides": {"material.k_n": str(k)},
+             "metrics": {"E": e, "E_err": 0.3, "N_c": 1.0, "N_c_err": 0.02, "N_w": 0.3, "N_w_err": 0.01}}
+            for k, e in ((5e4, 7.5), (4e5, 6.4), (1.6e6, 7.6))]
+    rows.append({"status": "complete", "overrides": {"material.k_n": "inf"},
+                 "metrics": {"engine": "event_driven", "E": 7.0, "E_err": 0.4, "N_c": 1.1, "N_c_err": 0.03,
+                             "N_w": 0.5, "N_w_err": 0.05}})
+    out = C4.hard_sphere_limit_figure(rows, str(tmp_path / "hs.png"))
+    assert (tmp_path / "hs.png").stat().st_size > 5000
+    assert out["E"]["event_driven"] == [7.0] and out["event_driven_x"] == pytest.approx(1 / 1.6e6 / 4)
+    assert out["N_c"]["dem"] == [1.0, 1.0, 1.0]
+
+
+# ----------------------------------------------------------------------------- the DEM limit
+def test_collisional_flow_matches_the_stiff_dem():
+    """Section 4.3.2 at the quick scale (t = 600, averages over 100 <= t < 600). The DEM's own
+    sweep of the same experiment (docs/performance.md, 2026-12-13: six k_n from 5e4 to 1.6e6, no
+    k_n trend) gave E = 6.4 ... 8.1 (+- 0.4 each) and N_c = 1.02 ... 1.09 (+- 0.02). The hard-disk
+    model is their k_n -> inf limit; two seeds of it must land in that band within their errors."""
+    from warpgran.analysis.metrics import block_metrics
+
+    for seed in (0, 1):
+        sc = S.slope(50, 0.45, floor="bumpy", n_s=50, seed=seed)
+        sim = EventDrivenSimulation(sc, HardDiskModel(0.7, 0.7, 0.5))
+        ser = {k: [] for k in ("time", "step", "collisions_pp", "collisions_floor", "contact_steps_pp",
+                               "contact_steps_floor", "contact_steps_multi", "energy_steps")}
+        for t in range(100, 601, 10):
+            sim.run_until(float(t))
+            o = sim.observables()
+            for k, v in (("time", t), ("step", round(t / sim.dt)), ("collisions_pp", o.begun_pp.sum()),
+                         ("collisions_floor", o.begun_floor.sum()), ("contact_steps_pp", o.steps_pp.sum()),
+                         ("contact_steps_floor", o.steps_floor.sum()), ("contact_steps_multi", o.steps_multi.sum()),
+                         ("energy_steps", o.energy_sum.sum())):
+                ser[k].append(v)
+        m = block_metrics(ser, 50, 0.0, 0.0, 100.0, n_blocks=5)
+        assert 6.4 - 3 * m["E_err"] - 0.4 < m["E"] < 8.1 + 3 * m["E_err"] + 0.4, m
+        assert 1.02 - 3 * m["N_c_err"] - 0.05 < m["N_c"] < 1.09 + 3 * m["N_c_err"] + 0.05, m
+
+
+def test_benchmark_returns_a_record():
+    r = benchmark(t_sim=5.0, t_warm=1.0, k_n=5e4, t_dem=0.05)
+    for k in ("ed_events_per_s", "dem_wall_s_for_t_sim", "speedup", "device", "dem_steps_per_s"):
+        assert k in r
+    assert r["ed_events"] > 100 and r["ed_events_per_s"] > 0 and r["dem_steps_timed"] == 500
