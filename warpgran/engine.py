@@ -163,6 +163,7 @@ class Simulation:
             "floor": scene.floor.kind,
             "precision": precision,
             "sliding": sliding if self.tangential else "none",
+            "spin": self.tangential,  # only F_t exerts torque: without it omega is not integrated
             "integrator": integrator,
         }
         self.k = K.get_kernels(precision, self.tangential, scene.floor.kind, sliding)
@@ -170,6 +171,7 @@ class Simulation:
         self._contact_capacity_arg = contact_capacity
         self._allocate()
         self.path = self._choose_path(path)
+        self.physics["path"] = self.path
         self._graph = None
         self._graph_steps = 0
         self.wall_time = 0.0
@@ -625,7 +627,8 @@ class Simulation:
     def _signature(self) -> str:
         return json.dumps(
             {"n": self.n, "K": self.K, "max_nbr": self.max_nbr, "cells": int(self.cell_count.shape[0]),
-             "cell_cap": self.cell_cap, "physics": self.physics, "dt": self.dt}, sort_keys=True
+             "cell_cap": self.cell_cap, "dt": self.dt,
+             "physics": {k: v for k, v in self.physics.items() if k != "path"}}, sort_keys=True
         )
 
     def restore(self, data: dict[str, np.ndarray]) -> None:

@@ -93,6 +93,9 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
     FLOOR = FLOOR_KINDS[floor]
     TANG = bool(tangential)
     CUNDALL = sliding == "cundall"
+    # spin: only the tangential force exerts torque (eq. 3.7 via the lever arm), so without it
+    # omega is constant and its integration (and the stores of omega, alpha, alpha') is skipped
+    SPIN = TANG
     tag = f"{precision}_{'t' if TANG else 'n'}_{floor}_{sliding}"
     mod = f"warpgran_kernels_{tag}"
     kernel = functools.partial(wp.kernel, module=mod, enable_backward=False)
@@ -624,7 +627,8 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
     ):
         i = wp.tid()
         a[i] = accel(f[i], inv_mass[i], rep_g[replica[i]])
-        alpha[i] = tau[i] * inv_inertia[i]
+        if wp.static(SPIN):
+            alpha[i] = tau[i] * inv_inertia[i]
 
     @kernel
     def ab2_update(
@@ -668,9 +672,11 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
         x[i] = xn
         moved(xn, x_ref[i], L, Ly, half_skin, flag)
         v[i] = vn
-        w[i] = wn
+        if wp.static(SPIN):
+            w[i] = wn
         a_prev[i] = a
-        alpha_prev[i] = al
+        if wp.static(SPIN):
+            alpha_prev[i] = al
         obs_energy[i] = obs_energy[i] + wp.float64(energy(mass[i], inertia[i], vn, wn))
         if i == 0:  # the step counter advances with the last kernel of the step
             step[0] = step[0] + wp.int64(1)
@@ -721,8 +727,10 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
         moved(xp, x_ref[i], L, Ly, half_skin, flag)
         v[i] = vp
         a[i] = ap
-        w[i] = wpr
-        alpha[i] = alp
+        if wp.static(SPIN):
+            w[i] = wpr
+        if wp.static(SPIN):
+            alpha[i] = alp
 
     @kernel
     def gear_correct(
@@ -756,9 +764,12 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
         v[i] = vc
         a[i] = ac
         b[i] = bc
-        w[i] = wc
-        alpha[i] = alc
-        beta3[i] = btc
+        if wp.static(SPIN):
+            w[i] = wc
+        if wp.static(SPIN):
+            alpha[i] = alc
+        if wp.static(SPIN):
+            beta3[i] = btc
         obs_energy[i] = obs_energy[i] + wp.float64(energy(mass[i], inertia[i], vc, wc))
         if i == 0:  # the step counter advances with the last kernel of the step
             step[0] = step[0] + wp.int64(1)
@@ -802,9 +813,12 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
         v[i] = vp
         a[i] = ap
         b[i] = bc
-        w[i] = wpr
-        alpha[i] = alp
-        beta3[i] = btc
+        if wp.static(SPIN):
+            w[i] = wpr
+        if wp.static(SPIN):
+            alpha[i] = alp
+        if wp.static(SPIN):
+            beta3[i] = btc
         if i == 0:  # the step counter advances with the last kernel of the step
             step[0] = step[0] + wp.int64(1)
 
@@ -830,7 +844,8 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
         i = wp.tid()
         vh, wh = verlet_half_kick(v[i], w[i], a[i], alpha[i], dt)
         v[i] = vh
-        w[i] = wh
+        if wp.static(SPIN):
+            w[i] = wh
         xn = wrap_position(x[i] + dt * vh, L, Ly)
         x[i] = xn
         moved(xn, x_ref[i], L, Ly, half_skin, flag)
@@ -860,9 +875,11 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
         aln = tau[i] * inv_inertia[i]
         vn, wn = verlet_half_kick(v[i], w[i], an, aln, dt)
         v[i] = vn
-        w[i] = wn
+        if wp.static(SPIN):
+            w[i] = wn
         a[i] = an
-        alpha[i] = aln
+        if wp.static(SPIN):
+            alpha[i] = aln
         obs_energy[i] = obs_energy[i] + wp.float64(energy(mass[i], inertia[i], vn, wn))
         if i == 0:  # the step counter advances with the last kernel of the step
             step[0] = step[0] + wp.int64(1)
@@ -897,11 +914,13 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
         aln = tau[i] * inv_inertia[i]
         vn, wn = verlet_half_kick(v[i], w[i], an, aln, dt)
         a[i] = an
-        alpha[i] = aln
+        if wp.static(SPIN):
+            alpha[i] = aln
         obs_energy[i] = obs_energy[i] + wp.float64(energy(mass[i], inertia[i], vn, wn))
         vh, wh = verlet_half_kick(vn, wn, an, aln, dt)
         v[i] = vh
-        w[i] = wh
+        if wp.static(SPIN):
+            w[i] = wh
         xn = wrap_position(x[i] + dt * vh, L, Ly)
         x[i] = xn
         moved(xn, x_ref[i], L, Ly, half_skin, flag)
@@ -1031,6 +1050,7 @@ def get_fused(precision: str, tangential: bool, floor: str, sliding: str, integr
     accel, energy = F["accel"], F["energy"]
     gear_predicted, gear_corrected, verlet_half_kick = F["gear_predicted"], F["gear_corrected"], F["verlet_half_kick"]
     GEAR = integrator == "gear3"
+    SPIN = bool(tangential)  # as in get_kernels: no torque without the tangential force
     AB2 = integrator == "ab2"
     VERLET = integrator == "verlet"
     tag = f"{precision}_{'t' if tangential else 'n'}_{floor}_{sliding}_{integrator}"
@@ -1153,14 +1173,17 @@ def get_fused(precision: str, tangential: bool, floor: str, sliding: str, integr
                         request_rebuild(xp, x_ref[i], L, Ly, half_skin, rep_flag, rep, gstep)
                         v[i] = vp
                         a[i] = ap
-                        w[i] = wpr
-                        alpha[i] = alp
+                        if wp.static(SPIN):
+                            w[i] = wpr
+                        if wp.static(SPIN):
+                            alpha[i] = alp
                     block_sync()
                 if wp.static(VERLET):
                     for i in range(lo + lane, hi, B):
                         vh, wh = verlet_half_kick(v[i], w[i], a[i], alpha[i], dt)
                         v[i] = vh
-                        w[i] = wh
+                        if wp.static(SPIN):
+                            w[i] = wh
                         xn = wrap_position(x[i] + dt * vh, L, Ly)
                         x[i] = xn
                         request_rebuild(xn, x_ref[i], L, Ly, half_skin, rep_flag, rep, gstep)
@@ -1194,18 +1217,23 @@ def get_fused(precision: str, tangential: bool, floor: str, sliding: str, integr
                         x[i] = xc
                         v[i] = vc
                         a[i] = ac
-                        w[i] = wc
-                        alpha[i] = alc
+                        if wp.static(SPIN):
+                            w[i] = wc
+                        if wp.static(SPIN):
+                            alpha[i] = alc
                     else:
                         xp, vp, ap, wpr, alp = gear_predicted(xc, vc, ac, bc, wc, alc, btc, dt, L, Ly)
                         x[i] = xp
                         request_rebuild(xp, x_ref[i], L, Ly, half_skin, rep_flag, rep, due)
                         v[i] = vp
                         a[i] = ap
-                        w[i] = wpr
-                        alpha[i] = alp
+                        if wp.static(SPIN):
+                            w[i] = wpr
+                        if wp.static(SPIN):
+                            alpha[i] = alp
                     b[i] = bc
-                    beta3[i] = btc
+                    if wp.static(SPIN):
+                        beta3[i] = btc
                 if wp.static(AB2):
                     an = accel(f[i], inv_mass[i], g)
                     al = tau[i] * inv_inertia[i]
@@ -1218,24 +1246,29 @@ def get_fused(precision: str, tangential: bool, floor: str, sliding: str, integr
                     x[i] = xn
                     request_rebuild(xn, x_ref[i], L, Ly, half_skin, rep_flag, rep, due)
                     v[i] = vn
-                    w[i] = wn
+                    if wp.static(SPIN):
+                        w[i] = wn
                     a[i] = an
-                    alpha[i] = al
+                    if wp.static(SPIN):
+                        alpha[i] = al
                     obs_energy[i] = obs_energy[i] + wp.float64(energy(mass[i], inertia[i], vn, wn))
                 if wp.static(VERLET):
                     an = accel(f[i], inv_mass[i], g)
                     aln = tau[i] * inv_inertia[i]
                     vn, wn = verlet_half_kick(v[i], w[i], an, aln, dt)
                     a[i] = an
-                    alpha[i] = aln
+                    if wp.static(SPIN):
+                        alpha[i] = aln
                     obs_energy[i] = obs_energy[i] + wp.float64(energy(mass[i], inertia[i], vn, wn))
                     if last:
                         v[i] = vn
-                        w[i] = wn
+                        if wp.static(SPIN):
+                            w[i] = wn
                     else:
                         vh, wh = verlet_half_kick(vn, wn, an, aln, dt)
                         v[i] = vh
-                        w[i] = wh
+                        if wp.static(SPIN):
+                            w[i] = wh
                         xn = wrap_position(x[i] + dt * vh, L, Ly)
                         x[i] = xn
                         request_rebuild(xn, x_ref[i], L, Ly, half_skin, rep_flag, rep, due)
