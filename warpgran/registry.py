@@ -59,6 +59,10 @@ def estimate(cfg) -> dict:
 
     cfg = C.apply_scale(cfg)
     scene, mat, kw = C.build(cfg)
+    if C.engine_of(cfg) == "event_driven":  # docs/event_driven.md: 5 - 130 events per disk and time unit, 5e4 events/s
+        cpu = float(cfg.run.t_end) * scene.n * 1e2 / 5e4
+        return {"disks": scene.n, "steps": 0, "t_end": float(cfg.run.t_end), "dt": None, "cpu_s": cpu, "gpu_s": cpu,
+                "device": "cpu", "engine": "event_driven"}
     dt = kw["dt"] if kw["dt"] is not None else thesis_dt(mat)
     steps = int(round(cfg.run.t_end / dt))
     n = scene.n

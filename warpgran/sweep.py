@@ -74,8 +74,24 @@ def _numeric(v):
         return None
 
 
-def write_summary(sweep_dir: str) -> list[dict]:
+def _extra_run(run_dir: str, job: int) -> dict:
+    """A finished single run (e.g. an event-driven one with run.replicas > 1) as a summary row."""
+    met = os.path.join(run_dir, "metrics.json")
+    if not os.path.exists(met):
+        raise FileNotFoundError(f"{run_dir!r} has no metrics.json: give the directory of a finished run")
+    with open(met) as fh:
+        m = json.load(fh)
+    k = "inf" if m.get("engine") == "event_driven" else ""
+    return {"job": job, "dir": run_dir, "overrides": {"material.k_n": k} if k else {}, "status": m.get("status", ""),
+            "message": "", "metrics": m, "extra": True}
+
+
+def write_summary(sweep_dir: str, extra_runs: list[str] = ()) -> list[dict]:
+    """summary.csv/json/png of a multirun (and hard_sphere_limit.png, see :func:`_hard_sphere_limit`);
+    ``extra_runs``: directories of finished single runs added as rows (an event-driven run is the
+    k_n = inf point)."""
     rows = collect(sweep_dir)
+    rows += [_extra_run(d, 1000 + i) for i, d in enumerate(extra_runs)]
     keys = sorted({k for r in rows for k in r["overrides"]})
     swept = [k for k in keys if len({r["overrides"].get(k) for r in rows}) > 1] or keys
     with open(os.path.join(sweep_dir, "summary.csv"), "w", newline="") as fh:
@@ -167,3 +183,22 @@ class SummaryCallback(Callback):
             print(f"warpgran: sweep summary in {sweep_dir}/summary.csv: {len(rows) - len(failed)} complete, "
                   f"{len(failed)} failed" + "".join(f"\n  job {r['job']} {r['overrides']}: {r['message']}"
                                                       for r in failed))
+
+
+def main(argv=None) -> int:
+    """``python -m warpgran.sweep SWEEP_DIR [--event-driven RUN_DIR ...]``: rewrite a sweep's summary,
+    adding finished single runs (e.g. the event-driven hard-disk model with run.replicas > 1) as
+    rows; a k_n sweep then shows them as the 1/k_n -> 0 point in hard_sphere_limit.png."""
+    import argparse
+
+    ap = argparse.ArgumentParser(prog="python -m warpgran.sweep", description=main.__doc__)
+    ap.add_argument("sweep_dir")
+    ap.add_argument("--event-driven", nargs="*", default=[], metavar="RUN_DIR")
+    a = ap.parse_args(argv)
+    rows = write_summary(a.sweep_dir, a.event_driven)
+    print(f"summary of {len(rows)} jobs written to {a.sweep_dir}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
