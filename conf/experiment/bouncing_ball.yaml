@@ -2,6 +2,8 @@
 # Section 4.2, eqs. 4.3-4.5 and Appendix B: a disk hitting the flat floor at v0 = 1 under
 # gravity; the number of collisions n_c before it stays in contact grows as ln k_n (eq. 4.5,
 # slope 1 / (2 ln(1/e_w)) per ln k_n); v_c ~ 1/sqrt(k_n). Over k_n: sweep=bouncing_ball_kn.
+# engine=event_driven: the hard ball; it bounces at the geometric series of eq. 4.3 and rests
+# (sustained contact) once its take-off speed is below event_driven.v_rest, at t = 7.0.
 defaults:
   - override /scenario: ball_on_floor
   - override /material: table_6_1

@@ -2,6 +2,8 @@
 # Section 4.3.2, figures 4.4-4.6: dilute collisional flow on a bumpy slope (AB2, chapter 4).
 # Stiffness: sweep=hard_sphere (material.k_n, e_n = beta = 0.7 held). Metrics over
 # t >= run.t_avg_start; profiles.png (fig. 4.6) from the snapshots of the same window.
+# The inelastic hard-disk model itself (k_n -> inf): engine=event_driven (or material.k_n=inf);
+# with sweep=hard_sphere_limit_quick the summary draws it as the 1/k_n -> 0 point (docs/event_driven.md).
 defaults:
   - override /scenario: collisional_flow
   - override /material: table_6_1

@@ -4,6 +4,8 @@
 # at k_n = 5e4, while seeds 0, 1, 4 stop (a disk with too little energy stops in regime B,
 # thesis line 813). Regimes: sin theta <~ 0.11 stops (A), >~ 0.16 accelerates (C).
 # Angles: sweep=single_particle_angles; stiffness: sweep=hard_sphere (material.k_n).
+# engine=event_driven: the hard disk; it collapses on every bump (TC contacts, t_w finite,
+# N_w ~ 1/t_c: section 4.3.1's limit), docs/event_driven.md.
 defaults:
   - override /scenario: single_particle
   - override /material: table_6_1
