@@ -53,6 +53,7 @@ def test_registry_lists_costs():
         ("scenario.kind=tornado", "scenario.kind = 'tornado' is invalid"),
         ("integrator.name=rk4", "integrator = 'rk4' is invalid"),
         ("resume=/nonexistent/run", "resume = '/nonexistent/run' is invalid"),
+        ("run.path=warp", "run.path = 'warp' is invalid: allowed auto, graph, fused"),
     ],
 )
 def test_bad_overrides_fail_clearly_and_write_nothing(tmp_path, override, match):
@@ -61,6 +62,20 @@ def test_bad_overrides_fail_clearly_and_write_nothing(tmp_path, override, match)
     assert r.returncode != 0
     assert match in r.stderr + r.stdout, r.stderr[-2000:]
     assert not run_dir.exists(), os.listdir(run_dir)
+
+
+def test_physics_choices_are_overridable_and_recorded(tmp_path):
+    """Issue 8: the automatic choices (path, tangential force, spin) can be overridden from the
+    command line, and the store's ``physics`` attribute says what ran."""
+    over = ["scale=ci", "output.progress=none", "run.t_end=2", "run.t_avg_start=0", "material.mu=0.0"]
+    auto = simulate(registry.compose("collisional_flow", over), str(tmp_path / "auto"))
+    forced = simulate(registry.compose("collisional_flow", over + ["run.path=graph", "integrator.tangential=true"]),
+                      str(tmp_path / "forced"))
+    pa = xr.open_zarr(tmp_path / "auto" / "run.zarr", consolidated=False).attrs["physics"]
+    pf = xr.open_zarr(tmp_path / "forced" / "run.zarr", consolidated=False).attrs["physics"]
+    assert (pa["path"], pa["tangential"], pa["spin"]) == ("fused", False, False)
+    assert (pf["path"], pf["tangential"], pf["spin"]) == ("graph", True, True)
+    assert auto["E"] == pytest.approx(forced["E"], rel=1e-9)  # frictionless: the same physics
 
 
 def test_dt_above_the_bound_runs_when_forced(tmp_path):
@@ -92,6 +107,8 @@ def test_ci_run_writes_a_labelled_store(ci_run):
     for key in ("config", "versions", "git_commit", "device", "precision", "physics", "seed"):
         assert key in ds.attrs
     assert ds.attrs["physics"]["floor"] == "bumpy" and ds.attrs["precision"] == "float64"
+    # issue 8: the automatic choices are recorded (50 disks on the CPU: the fused path)
+    assert ds.attrs["physics"]["path"] == "fused" and ds.attrs["physics"]["spin"] is True
     on_disk = json.load(open(d / "metrics.json"))
     for k in ("E", "N_c", "N_w", "t_c", "t_w", "multi_c", "multi_w"):
         assert np.isfinite(on_disk[k]) and np.isfinite(on_disk[k + "_err"])

@@ -76,6 +76,8 @@ class IntegratorConf:
     name: str = "gear3"
     sliding: str = "literal"
     skin: float = 0.3
+    # null: decided from the material (off for mu = 0 or beta = -1: no u_t history, no spin)
+    tangential: Optional[bool] = None
 
 
 @dataclass
@@ -90,6 +92,9 @@ class RunConf:
     allow_coarse_float32: bool = False  # float32 where its positions cannot resolve a step (measured, not advised)
     replicas: int = 1  # independent copies with seeds seed, seed+1, ... in one batch
     block: int = 100
+    # engine path: auto (fused per-system kernel for small replicas, else the per-disk graph),
+    # graph or fused; see docs/design.md
+    path: str = "auto"
     # stop before t_end: "none", or "phase_decided" (every replica accelerated, E > e_accelerated,
     # or stopped, E < e_stopped; section 6.2's rule, so the outcome is certain)
     stop_when: str = "none"
@@ -301,6 +306,8 @@ def build(cfg):
             raise ParameterError(f"output.{name} = {out[name]} is invalid: allowed range is > 0")
     if out.snapshot_every < 0:
         raise ParameterError(f"output.snapshot_every = {out.snapshot_every} is invalid: allowed range is >= 0")
+    if str(run.get("path", "auto")) not in ("auto", "graph", "fused"):
+        raise ParameterError(f"run.path = {run.path!r} is invalid: allowed auto, graph, fused")
     if run.stop_when not in ("none", "phase_decided"):
         raise ParameterError(f"run.stop_when = {run.stop_when!r} is invalid: allowed none, phase_decided")
     if out.progress not in ("auto", "bar", "log", "none"):
@@ -317,6 +324,7 @@ def build(cfg):
         integrator=integ.name, dt=run.dt, device=run.device, precision=run.precision, sliding=integ.sliding,
         skin=float(integ.skin), block=int(run.block), force_dt=bool(run.force_dt),
         allow_coarse_float32=bool(run.get("allow_coarse_float32", False)),
+        path=str(run.get("path", "auto")), tangential=integ.get("tangential"),
     )
     return scene, mat, kwargs
 

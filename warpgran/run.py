@@ -147,6 +147,7 @@ def _simulate(cfg, run_dir: str, stop_after_rows: int | None = None) -> dict:
     else:
         scene, mat, kwargs = C.build(cfg)
         sim = Simulation(scene, mat, **kwargs)  # validates dt and device before any kernel runs
+        log.info("physics: %s", ", ".join(f"{k}={v}" for k, v in sim.physics.items()))
     total = int(round(cfg.run.t_end / sim.dt))
     n_every = max(1, int(round(cfg.output.every / sim.dt)))
     # snapshots every k rows (the snapshot cadence is rounded to a multiple of the row cadence)
