@@ -65,18 +65,21 @@ def peak_memory_mb(device) -> float:
 
 
 def run_warpgran(name, device, precision, integrator, steps, warmup, n=None, seed=0, path="auto",
-                 block=100) -> dict:
+                 block=100, mu=None, tangential=None) -> dict:
     import warp as wp
 
     from .engine import Simulation
-    from .material import TABLE_6_1
+    from .material import TABLE_6_1, from_springs
 
+    mat = TABLE_6_1
+    if mu is not None:  # the same springs with another friction coefficient (mu = 0: frictionless)
+        mat = from_springs(TABLE_6_1.k_n, TABLE_6_1.eta_n, TABLE_6_1.k_t, TABLE_6_1.eta_t, mu)
     sc = build_scene(name, seed=seed, n=n)
     t0 = time.perf_counter()
     # speed only: float32 on long boxes is allowed here although its positions cannot resolve a
     # step there (the engine refuses it for real runs, see docs/performance.md)
-    sim = Simulation(sc, TABLE_6_1, integrator=integrator, dt=1e-4, device=device, precision=precision,
-                     allow_coarse_float32=True, path=path, block=block)
+    sim = Simulation(sc, mat, integrator=integrator, dt=1e-4, device=device, precision=precision,
+                     allow_coarse_float32=True, path=path, block=block, tangential=tangential)
     setup_s = time.perf_counter() - t0
     t0 = time.perf_counter()
     sim.run(warmup)
@@ -95,6 +98,8 @@ def run_warpgran(name, device, precision, integrator, steps, warmup, n=None, see
         "precision": precision,
         "integrator": integrator,
         "path": sim.path,
+        "tangential": sim.tangential,
+        "mu": float(mat.mu),
         "block": sim.block,
         "n_flowing": int(n_flow),
         "n_replicas": int(sc.n_replicas),
@@ -156,7 +161,7 @@ def cold_compile_seconds(device: str, precision: str, integrator: str) -> float:
 
 
 def print_table(rows: list[dict]) -> None:
-    cols = [("engine", 18), ("scene", 12), ("device", 26), ("precision", 9), ("path", 6), ("n_flowing", 9),
+    cols = [("engine", 18), ("scene", 12), ("device", 26), ("precision", 9), ("path", 6), ("tangential", 10), ("n_flowing", 9),
             ("steps_per_s", 12), ("particle_steps_per_s", 20), ("peak_mem_mb", 11)]
     print("  ".join(f"{c:>{w}}" for c, w in cols))
     for r in rows:
@@ -180,6 +185,10 @@ def main(argv=None) -> int:
     p.add_argument("--path", nargs="+", default=["auto"], choices=("auto", "graph", "fused"),
                    help="engine path(s): several give a side-by-side comparison in one run")
     p.add_argument("--block", type=int, default=100, help="steps per graph replay / fused launch")
+    p.add_argument("--mu", type=float, default=None, help="friction coefficient (default Table 6.1's 0.5)")
+    p.add_argument("--tangential", nargs="+", default=["auto"], choices=("auto", "on"),
+                   help="auto: as the material decides (off for mu = 0); on: force the general build. "
+                        "Both: what the no-tangential/no-spin specialisation saves, side by side")
     p.add_argument("--n", type=int, default=None, help="disks (dense_pack) or replicas (phase_batch)")
     p.add_argument("--json", default=None, help="write the records to this file")
     p.add_argument("--lammps", action="store_true", help="also run long_slope/collisional in LAMMPS")
@@ -189,9 +198,9 @@ def main(argv=None) -> int:
 
     rows = []
     for name in a.scene:
-        for path in a.path:
+        for path, tang in [(p_, t_) for p_ in a.path for t_ in a.tangential]:
             r = run_warpgran(name, a.device, a.precision, a.integrator, a.steps, a.warmup, n=a.n, path=path,
-                             block=a.block)
+                             block=a.block, mu=a.mu, tangential=None if tang == "auto" else True)
             rows.append(r)
             print(f"# {name}: {r['particle_steps_per_s']:.3g} particle-steps/s on {r['device']} ({r['path']} path, "
                   f"{r['rebuilds_per_1000_steps']:.3g} rebuilds per 1000 steps)", flush=True)
