@@ -21,3 +21,28 @@ def test_micropolar_profile_ci(tmp_path):
     assert (d / "figure_5_2.png").stat().st_size > 5000
     fit = json.load(open(d / "micropolar_fit.json"))
     assert "degeneracy" in fit
+
+
+def test_an_existing_run_is_reanalysed_without_rerunning(tmp_path):
+    """Issue 7's "runs or reuses": ``python -m warpgran.analysis RUN_DIR --analysis
+    micropolar_profile`` fits the profiles of a run made by another experiment (here the ci
+    long slope of micropolar_profile itself, re-analysed over a shorter window)."""
+    import subprocess
+    import sys
+
+    d = tmp_path / "mp"
+    m = simulate(registry.compose("micropolar_profile", ["scale=ci", "output.progress=none"]), str(d))
+    same = subprocess.run([sys.executable, "-m", "warpgran.analysis", str(d)], capture_output=True, text=True)
+    assert same.returncode == 0, same.stderr[-2000:]
+    again = json.load(open(d / "analysis_micropolar_profile" / "metrics.json"))
+    assert again["h"] == m["h"] and again["domega0"] == m["domega0"]  # the same store, the same fit
+    out = tmp_path / "window"
+    r = subprocess.run([sys.executable, "-m", "warpgran.analysis", str(d), "--analysis", "micropolar_profile",
+                        "--param", "t_min=45", "--param", "t_max=60.1", "--out", str(out)],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr[-2000:]
+    w = json.load(open(out / "metrics.json"))
+    assert w["profile_window"] == [45.0, 60.1] and (out / "figure_5_2.png").stat().st_size > 5000
+    bad = subprocess.run([sys.executable, "-m", "warpgran.analysis", str(d), "--analysis", "nope"],
+                         capture_output=True, text=True)
+    assert bad.returncode != 0 and "--analysis = 'nope' is invalid" in bad.stderr

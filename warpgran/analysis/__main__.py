@@ -1,0 +1,77 @@
+"""Run an analysis on a finished (or interrupted) run directory, reusing its store.
+
+    python -m warpgran.analysis RUN_DIR [--analysis NAME] [--param KEY=VALUE ...] [--out DIR]
+
+The run's own configuration (``config.resolved.yaml``) is read, ``experiment.analysis`` and
+``experiment.params`` are replaced by the arguments, and the analysis writes its figures into
+``--out`` (default: RUN_DIR/analysis_NAME) with its metrics in ``metrics.json`` there; the run's
+own metrics.json is left alone. This is how one long run serves several experiments: for
+example the thesis-scale long slope (``clustering``) gives figure 5.2 with
+
+    python -m warpgran.analysis outputs/runs/clustering/... --analysis micropolar_profile \\
+        --param t_min=1000 --param t_max=1500 --param y_max=12
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+
+
+def _value(text: str):
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError:
+        return text
+
+
+def main(argv=None) -> int:
+    from omegaconf import OmegaConf
+
+    from .. import config as C
+    from ..material import ParameterError
+    from . import ANALYSES, _register_chapters, run_analysis
+
+    p = argparse.ArgumentParser(prog="python -m warpgran.analysis", description=__doc__.split("\n")[0])
+    p.add_argument("run_dir")
+    p.add_argument("--analysis", default=None, help="analysis name (default: the run's own)")
+    p.add_argument("--param", action="append", default=[], help="experiment.params entry, KEY=VALUE")
+    p.add_argument("--out", default=None)
+    a = p.parse_args(argv)
+    _register_chapters()
+    cfg_path = os.path.join(a.run_dir, "config.resolved.yaml")
+    store = os.path.join(a.run_dir, "run.zarr")
+    if not (os.path.isfile(cfg_path) and os.path.isdir(store)):
+        raise SystemExit(f"run_dir = {a.run_dir!r} is invalid: allowed a run directory holding "
+                         "config.resolved.yaml and run.zarr")
+    cfg = OmegaConf.load(cfg_path)
+    name = a.analysis or cfg.experiment.analysis
+    if name not in ANALYSES:
+        raise SystemExit(f"--analysis = {name!r} is invalid: allowed {', '.join(sorted(ANALYSES))}")
+    OmegaConf.set_struct(cfg, False)
+    cfg.experiment.analysis = name
+    params = dict(cfg.experiment.get("params") or {}) if a.analysis is None else {}
+    for kv in a.param:
+        if "=" not in kv:
+            raise SystemExit(f"--param {kv!r} is invalid: allowed KEY=VALUE")
+        k, v = kv.split("=", 1)
+        params[k] = _value(v)
+    cfg.experiment.params = params
+    out = a.out or os.path.join(a.run_dir, f"analysis_{name}")
+    os.makedirs(out, exist_ok=True)
+    try:
+        mat = C.make_material(cfg.material) if C.engine_of(cfg) == "dem" else None
+    except ParameterError as exc:
+        raise SystemExit(str(exc)) from None
+    metrics = run_analysis(name, out, store, cfg, mat)
+    with open(os.path.join(out, "metrics.json"), "w") as fh:
+        json.dump({"analysis": name, "params": params, "run_dir": os.path.abspath(a.run_dir), **metrics}, fh,
+                  indent=1, default=lambda o: getattr(o, "tolist", lambda: str(o))())
+    print(json.dumps({k: v for k, v in metrics.items() if not isinstance(v, (list, dict))}, default=str))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
