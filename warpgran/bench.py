@@ -4,6 +4,7 @@
                              [--precision float64|float32] [--integrator gear3] [--json FILE]
                              [--path auto|graph|fused ...] [--block B]
                              [--lammps] [--lammps-np 1 2] [--cold]
+                             [--event-driven [--ed-kn 1.6e6 1e8]]
 
 Scenes (issue 4):
   long_slope   chapter 6: bumpy floor, L = 1002, N = 1000, sin theta = 0.45 (Table 6.1, dt = 1e-4)
@@ -16,6 +17,9 @@ capture, the first rebuilds) and then ``--steps`` timed steps. ``particle_steps_
 flowing disks only (floor disks are not particles here; LAMMPS' floor atoms are not counted
 either). With ``--lammps`` the same scene, from the same arrays, runs in LAMMPS
 (``apt-get install -y lammps``) in the same process and the ratio is printed.
+With ``--event-driven`` the inelastic hard-disk model (``warpgran.event_driven``, issue 11) runs
+the collisional scene and its events per second are printed beside the DEM's wall time for the
+same simulated time at each ``--ed-kn`` (CPU).
 Numbers are noisy on shared machines: compare ratios from one run.
 """
 
@@ -194,6 +198,10 @@ def main(argv=None) -> int:
     p.add_argument("--lammps", action="store_true", help="also run long_slope/collisional in LAMMPS")
     p.add_argument("--lammps-np", type=int, nargs="+", default=[1, 2])
     p.add_argument("--cold", action="store_true", help="also time a cold kernel compile (fresh cache)")
+    p.add_argument("--event-driven", action="store_true",
+                   help="also benchmark the event-driven hard-disk engine against the DEM (collisional scene, CPU)")
+    p.add_argument("--ed-kn", type=float, nargs="+", default=[1.6e6, 1e8], help="DEM stiffnesses to compare with")
+    p.add_argument("--ed-t", type=float, default=200.0, help="simulated time of the event-driven run")
     a = p.parse_args(argv)
 
     rows = []
@@ -211,6 +219,19 @@ def main(argv=None) -> int:
                 rows.append(lr)
                 print(f"# {name}: LAMMPS {nproc} rank(s) {lr['particle_steps_per_s']:.3g}; "
                       f"warpgran / LAMMPS = {lr['ratio_warpgran_over_this']:.2f}", flush=True)
+    if a.event_driven:
+        from .event_driven import benchmark
+
+        for k_n in a.ed_kn:
+            r = benchmark(t_sim=a.ed_t, k_n=k_n)
+            r["engine"] = "event_driven"
+            r["steps_per_s"] = float("nan")
+            r["particle_steps_per_s"] = float("nan")
+            rows.append(r)
+            dem_s = r.get("dem_wall_s_for_t_sim", float("nan"))
+            print(f"# event-driven: {r['ed_events_per_s']:.3g} events/s, {a.ed_t:g} time units in "
+                  f"{r['ed_wall_s']:.3g} s; DEM at k_n = {k_n:.3g}: {dem_s:.3g} s "
+                  f"(x{dem_s / r['ed_wall_s']:.3g})", flush=True)
     if a.cold:
         c = cold_compile_seconds(a.device, a.precision, a.integrator)
         print(f"# cold kernel compile + first 200 steps (long_slope, {a.device}, {a.precision}): {c:.1f} s")
