@@ -177,6 +177,63 @@ def test_disk_comes_to_rest_in_a_pocket_of_the_bumpy_floor():
     assert x[0] == pytest.approx((k + 0.5) * 1.002, abs=1e-9) and x[1] == pytest.approx(math.sqrt(1 - 0.501**2))
 
 
+class _FloorImpacts(EventDrivenSimulation):
+    """Records (t, v_n before, v_n after) of each floor-disk collision that follows, by less than
+    t_c, a collision with another floor body: a disk in TC contact with floor disk k (rolling
+    over it) striking floor disk k+1."""
+
+    def __init__(self, *a, **k):
+        super().__init__(*a, **k)
+        self.impacts = []
+
+    def _vn(self, i, k):
+        dx = self.x[i] - self.fx[k]
+        dx -= self.L * round(dx / self.L)
+        return (dx * self.vx[i] + self.y[i] * self.vy[i]) / math.hypot(dx, self.y[i])
+
+    def _collide_fdisk(self, i, k, t):
+        self._sync(i, t)
+        new_contact = t - self.tlast[i] < self.model.t_c and self.plast[i] != -2 - k
+        before = self._vn(i, k)
+        super()._collide_fdisk(i, k, t)
+        if new_contact and before < 0.0:
+            self.impacts.append((t, before, self._vn(i, k)))
+
+
+def test_a_disk_rolling_over_a_bump_strikes_the_next_one_with_e_w():
+    """TC contacts are per floor body: the impact on floor disk k+1 of a disk still micro-bouncing
+    on floor disk k is a new contact and dissipates with e_w (as the DEM's: its dashpot acts per
+    contact). It was elastic when any collision within t_c made the next one a TC contact."""
+    model = HardDiskModel(0.7, 0.7, 0.5)
+    sim = _FloorImpacts(S.slope(1, 0.13, floor="bumpy", n_s=20, alpha=0.5, seed=2), model)
+    sim.run_until(12.5)
+    e_w = model.wall_coefficients(1.0, 1.0)[0]
+    hard = [(t, a, b) for t, a, b in sim.impacts if a < -0.1]
+    assert len(hard) == 2, sim.impacts  # one a bump, at t = 7.0 and 11.95
+    for t, a, b in hard:
+        assert a == pytest.approx(-0.47, abs=0.02) and b / a == pytest.approx(-e_w, abs=1e-9), (t, a, b)
+
+
+def test_single_particle_period_is_the_stiff_dem_one():
+    """Section 4.3.1 (figure 4.2): one disk on the bumpy slope at sin theta = 0.13, seed 2, t = 40,
+    v_y sampled every 0.02, averages over t >= 10 (the ci scale of experiment=single_particle).
+    The DEM (AB2, dt = min(tau_c/100, 1e-4)) gives a v_y period of 4.18 at k_n = 5e4 and
+    4.21 ... 4.22 at k_n = 1e6, 1e7, 1e8, 1e9, 1.3e10, with <v_x> = 0.2374 ... 0.2379 and
+    E = 0.0637 ... 0.0638 from k_n = 1e7 on (docs/event_driven.md). The hard disk is that limit;
+    with elastic TC impacts on the next bump it gave 5.48, <v_x> = 0.19, E = 0.055."""
+    sim = EventDrivenSimulation(S.slope(1, 0.13, floor="bumpy", n_s=20, alpha=0.5, seed=2), HardDiskModel(0.7, 0.7, 0.5))
+    t = np.arange(2001) * 0.02
+    vx, vy = np.zeros_like(t), np.zeros_like(t)
+    e = np.zeros_like(t)
+    for n, tn in enumerate(t):
+        sim.run_until(tn)
+        s = sim.state()
+        vx[n], vy[n], e[n] = s["v"][0, 0], s["v"][0, 1], sim.kinetic_energy()[0]
+    w = t >= 10.0
+    assert C4.period_of_vy(t, vy, t_min=10.0) == pytest.approx(4.22, abs=0.05)
+    assert vx[w].mean() == pytest.approx(0.2377, abs=0.003) and e[w].mean() == pytest.approx(0.0638, abs=0.001)
+
+
 def test_slide_then_roll_on_the_flat_floor():
     """Sustained contact: slip s = v_x + r omega decays at g_x - 3 mu g_n until s = 0, then the
     disk rolls at 2/3 g_x (closed forms)."""

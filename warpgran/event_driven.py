@@ -39,9 +39,12 @@ Inelastic collapse (section 4.2) and what is done about it:
   model) the run stops with :class:`InelasticCollapse` (a :class:`SimulationError`), as the
   thesis' event-driven runs did: "the dynamics cannot go beyond this point without additional
   assumption" (section 3.2).
-* **TC model** (S. Luding and S. McNamara, Granular Matter 1, 113 (1998)): a collision in which
-  one of the partners collided less than ``t_c`` before is elastic in the normal direction
-  (e_n -> 1, or e_w -> 1 against the floor). The tangential rule (beta, mu) is kept, so a disk
+* **TC model** (S. Luding and S. McNamara, Granular Matter 1, 113 (1998)): a disk-disk collision
+  in which one of the partners collided less than ``t_c`` before is elastic in the normal
+  direction (e_n -> 1); a floor collision is elastic (e_w -> 1) when the disk collided with the
+  same floor body (the flat floor, floor disk k) less than t_c before, so that a disk in TC
+  contact with floor disk k strikes floor disk k+1 with e_w, a new contact, as in the DEM
+  (:meth:`EventDrivenSimulation._tc_contact`). The tangential rule (beta, mu) is kept, so a disk
   that bounces ever faster on a bump keeps its normal bounce (it cannot collapse) while its
   contact-point slip decays, i.e. it rolls; Luding and McNamara used smooth spheres, for which
   this is their rule. t_c plays the part of a contact duration (the DEM's tau_c): the model is
@@ -469,6 +472,7 @@ class EventDrivenSimulation:
         self.cnt = [0] * n
         self.tlast = [-INF] * n
         self.plast = [None] * n
+        self.tpair = [{} for _ in range(n)]
         self.nq = [0] * n
         self.hist = [[] for _ in range(n)]
         self.ep_of = [None] * n
@@ -692,6 +696,11 @@ class EventDrivenSimulation:
         else:
             self.nq[i] = 0
             self.ep_of[i] = None
+        if partner < 0:  # the last collision with each floor body (TC contacts with the floor)
+            tp = self.tpair[i]
+            tp[partner] = t
+            if len(tp) > 4:  # keep the floor bodies of the last t_c only
+                self.tpair[i] = {p: s for p, s in tp.items() if t - s < self.model.t_c}
         h = self.hist[i]
         h.append((partner, t))
         if len(h) > self.model.collapse_count:
@@ -703,6 +712,23 @@ class EventDrivenSimulation:
         if self.log_collisions:
             self.collision_log.append((t, i, partner))
         return quick
+
+    def _tc_contact(self, i: int, partner: int, t: float) -> bool:
+        """Whether the TC model makes disk i's collision with partner at t elastic in the normal
+        direction. Disk-disk (partner >= 0): either disk collided, with anything, less than t_c
+        before (Luding and McNamara's rule). Floor (FLAT, floor disk -2 - k): disk i collided
+        with this same floor body less than t_c before, i.e. the contact is a micro-bounce of a
+        disk in sustained contact with it (t_c plays the DEM's contact duration, and a floor
+        contact is one dashpot). A disk that rolls over floor disk k in TC contact and then
+        strikes floor disk k+1 makes a new contact, which dissipates with e_w as the DEM's does.
+        With the per-disk rule there, that impact (the hardest of each bump passage: v_n = -0.46
+        at sin theta = 0.13) was elastic, and the single particle ran at <v_x> = 0.19 with a v_y
+        period of 5.5 against the DEM's 0.24 and 4.2 at every k_n from 5e4 to 1.3e10
+        (docs/event_driven.md, section "Single particle")."""
+        t_c = self.model.t_c
+        if partner >= 0:
+            return t - self.tlast[i] < t_c or t - self.tlast[partner] < t_c
+        return t - self.tpair[i].get(partner, -INF) < t_c
 
     def _collapse(self, i: int, partner: int, t: float) -> None:
         ep = self.ep_of[i]
@@ -756,10 +782,8 @@ class EventDrivenSimulation:
         if v_n < 0.0:
             ri, rj = self.r[i], self.r[j]
             v_t = tx * dcx + ty * dcy - (ri * self.om[i] + rj * self.om[j])  # eqs. 3.8, 3.3
-            qi = t - self.tlast[i] < self.model.t_c
-            qj = t - self.tlast[j] < self.model.t_c
             e = self.model.e_n
-            if self.model.tc_model and (qi or qj) and e < 1.0:
+            if self.model.tc_model and self._tc_contact(i, j, t) and e < 1.0:
                 e = 1.0
                 self.n_tc += 1
             mi, mj, Ii, Ij = self.m[i], self.m[j], self.I[i], self.I[j]
@@ -808,7 +832,7 @@ class EventDrivenSimulation:
             v_t = -self.vx[i] - self.r[i] * self.om[i]  # t = (-1, 0), eq. 3.8
             quick = t - self.tlast[i] < self.model.t_c
             e = self.ew[i]
-            if self.model.tc_model and quick and e < 1.0:
+            if self.model.tc_model and self._tc_contact(i, FLAT, t) and e < 1.0:
                 e = 1.0
                 self.n_tc += 1
             j_n, j_t = impulse_core(v_n, v_t, self.Mw[i], self.Mpw[i], e, self.bw[i], self.model.mu, min, abs, _sign)
@@ -845,9 +869,8 @@ class EventDrivenSimulation:
         if v_n < 0.0:
             tx, ty = -ny, nx
             v_t = tx * self.vx[i] + ty * self.vy[i] - self.r[i] * self.om[i]
-            quick = t - self.tlast[i] < self.model.t_c
             e = self.ew[i]
-            if self.model.tc_model and quick and e < 1.0:
+            if self.model.tc_model and self._tc_contact(i, -2 - k, t) and e < 1.0:
                 e = 1.0
                 self.n_tc += 1
             j_n, j_t = impulse_core(v_n, v_t, self.Mw[i], self.Mpw[i], e, self.bw[i], self.model.mu, min, abs, _sign)
@@ -1086,7 +1109,8 @@ class EventDrivenSimulation:
         d["ed_scalars"] = np.asarray(json.dumps({
             "t": self.t, "steps_done": self.steps_done, "n_events": self.n_events, "n_collisions": self.n_collisions,
             "n_stale": self.n_stale, "n_tc": self.n_tc, "n_rest": self.n_rest, "n_pocket": self.n_pocket,
-            "t_first_rest": self.t_first_rest, "n_crossings": self.n_crossings, "collapses": self.collapses, "hist": self.hist}, default=float))
+            "t_first_rest": self.t_first_rest, "n_crossings": self.n_crossings, "collapses": self.collapses, "hist": self.hist,
+            "tpair": [sorted(tp.items()) for tp in self.tpair]}, default=float))
         d["signature"] = np.asarray(f"event_driven n={self.n} L={self.L}")
         return d
 
@@ -1104,6 +1128,10 @@ class EventDrivenSimulation:
                   "t_first_rest", "n_crossings", "collapses", "hist"):
             setattr(self, k, s[k])
         self.hist = [[(int(p), float(t)) for p, t in h] for h in self.hist]
+        if "tpair" in s:
+            self.tpair = [{int(p): float(t) for p, t in tp} for tp in s["tpair"]]
+        else:  # a checkpoint of an earlier version: the floor bodies of the recent history
+            self.tpair = [{p: t for p, t in h if p < 0} for h in self.hist]
         self.ep_of = [None] * self.n
         self.cnt = [0] * self.n
         self._rebuild()
