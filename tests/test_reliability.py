@@ -136,7 +136,7 @@ def _cli(*args, **kw):
 
 def test_sigint_flushes_checkpoints_and_exits_cleanly(tmp_path):
     d = tmp_path / "int"
-    p = _cli("+experiment=collisional_flow", "scale=ci", "run.t_end=200", "output.checkpoint_every_s=0.2",
+    p = _cli("+experiment=collisional_flow", "scale=ci", "run.t_end=5000", "output.checkpoint_every_s=0.2",
              "output.progress=none", f"hydra.run.dir={d}")
     ck = d / "checkpoint.npz"
     t0 = time.time()
