@@ -630,6 +630,17 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
         if wp.static(SPIN):
             alpha[i] = tau[i] * inv_inertia[i]
 
+    @func
+    def ab2_updated(fi: vec2, taui: real, inv_m: real, inv_i: real, g: vec2, xi: vec2, vi: vec2, wi: real,
+                    ap: vec2, alp: real, dt: real, L: real, Ly: real):
+        """One AB2 + trapezoid step of one disk: returns (x', v', omega', a_n, alpha_n)."""
+        a = accel(fi, inv_m, g)
+        al = taui * inv_i
+        vn = vi + dt * (real(1.5) * a - real(0.5) * ap)
+        wn = wi + dt * (real(1.5) * al - real(0.5) * alp)
+        xn = wrap_position(xi + real(0.5) * dt * (vi + vn), L, Ly)
+        return xn, vn, wn, a, al
+
     @kernel
     def ab2_update(
         f: wp.array(dtype=vec2),
@@ -661,14 +672,8 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
         end of a contact the two-step formula is first order: e_n is off by about dt eta_n per
         contact (0.7% at dt = tau_c/100, e_n = 0.7; see docs/design.md)."""
         i = wp.tid()
-        a = accel(f[i], inv_mass[i], rep_g[replica[i]])
-        al = tau[i] * inv_inertia[i]
-        ap = a_prev[i]
-        alp = alpha_prev[i]
-        vo = v[i]
-        vn = vo + dt * (real(1.5) * a - real(0.5) * ap)
-        wn = w[i] + dt * (real(1.5) * al - real(0.5) * alp)
-        xn = wrap_position(x[i] + real(0.5) * dt * (vo + vn), L, Ly)
+        xn, vn, wn, a, al = ab2_updated(f[i], tau[i], inv_mass[i], inv_inertia[i], rep_g[replica[i]], x[i], v[i],
+                                        w[i], a_prev[i], alpha_prev[i], dt, L, Ly)
         x[i] = xn
         moved(xn, x_ref[i], L, Ly, half_skin, flag)
         v[i] = vn
@@ -990,6 +995,7 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
         funcs=dict(
             min_image=min_image, wrap_position=wrap_position, disk_forces=disk_forces, accel=accel, energy=energy,
             gear_predicted=gear_predicted, gear_corrected=gear_corrected, verlet_half_kick=verlet_half_kick,
+            ab2_updated=ab2_updated,
         ),
     )
 
@@ -1049,6 +1055,7 @@ def get_fused(precision: str, tangential: bool, floor: str, sliding: str, integr
     min_image, wrap_position, disk_forces = F["min_image"], F["wrap_position"], F["disk_forces"]
     accel, energy = F["accel"], F["energy"]
     gear_predicted, gear_corrected, verlet_half_kick = F["gear_predicted"], F["gear_corrected"], F["verlet_half_kick"]
+    ab2_updated = F["ab2_updated"]
     GEAR = integrator == "gear3"
     SPIN = bool(tangential)  # as in get_kernels: no torque without the tangential force
     AB2 = integrator == "ab2"
@@ -1235,14 +1242,8 @@ def get_fused(precision: str, tangential: bool, floor: str, sliding: str, integr
                     if wp.static(SPIN):
                         beta3[i] = btc
                 if wp.static(AB2):
-                    an = accel(f[i], inv_mass[i], g)
-                    al = tau[i] * inv_inertia[i]
-                    ap = a[i]
-                    alp = alpha[i]
-                    vo = v[i]
-                    vn = vo + dt * (real(1.5) * an - real(0.5) * ap)
-                    wn = w[i] + dt * (real(1.5) * al - real(0.5) * alp)
-                    xn = wrap_position(x[i] + real(0.5) * dt * (vo + vn), L, Ly)
+                    xn, vn, wn, an, al = ab2_updated(f[i], tau[i], inv_mass[i], inv_inertia[i], g, x[i], v[i], w[i],
+                                                     a[i], alpha[i], dt, L, Ly)
                     x[i] = xn
                     request_rebuild(xn, x_ref[i], L, Ly, half_skin, rep_flag, rep, due)
                     v[i] = vn
