@@ -92,7 +92,7 @@ class Simulation:
         path: "graph" (per-disk kernels, a graph of launches per block of steps: any size),
             "fused" (one kernel per block of steps, one thread block per replica: small systems,
             see :func:`warpgran.kernels.get_fused`) or "auto" (fused when every replica has at most
-            :attr:`FUSED_MAX_N` disks on this device, else graph).
+            :attr:`FUSED_MAX_N` disks on this device, else graph: 64 on the CPU, 512 on CUDA).
     """
 
     def __init__(
@@ -180,7 +180,10 @@ class Simulation:
     #: largest replica (disks) the automatic choice runs on the fused per-system kernel: on the CPU
     #: its all-pairs list rebuild (O(N^2) per rebuild, one lane per replica) beats the cell list
     #: only for small systems; on a GPU one thread block of up to FUSED_MAX_B lanes runs a replica.
-    FUSED_MAX_N = {"cpu": 64, "cuda": 2048}
+    #: Measured (docs/performance.md, NVIDIA H100): fused/graph = 3.7x at 128 disks, 3.3x at 256,
+    #: 1.7x at 512, 0.69x at 1000 (one block per system; the all-pairs rebuild and a single block
+    #: per GPU leave it latency-bound).
+    FUSED_MAX_N = {"cpu": 64, "cuda": 512}
     FUSED_MAX_B = 256
 
     PATHS = ("auto", "graph", "fused")

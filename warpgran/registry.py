@@ -19,7 +19,10 @@ SCALES = ("ci", "quick", "thesis")
 
 # rough rates for the estimate (docs/performance.md): steps/s are launch-bound for small systems
 CPU_STEPS_PER_S, CPU_PARTICLE_STEPS_PER_S = 3e5, 2e7
-GPU_STEPS_PER_S, GPU_PARTICLE_STEPS_PER_S = 6e4, 4e9
+GPU_STEPS_PER_S, GPU_PARTICLE_STEPS_PER_S = 6e4, 4e9  # the graph path (NVIDIA H100)
+# the fused path (replicas of <= Simulation.FUSED_MAX_N["cuda"] disks): 2.6e5 steps/s for one
+# 50-disk system, 1.2e5 for the 630-replica phase diagram (H100)
+GPU_FUSED_STEPS_PER_S, GPU_FUSED_PARTICLE_STEPS_PER_S = 1.2e5, 4.4e9
 
 
 @dataclasses.dataclass
@@ -67,7 +70,12 @@ def estimate(cfg) -> dict:
     steps = int(round(cfg.run.t_end / dt))
     n = scene.n
     cpu = steps / min(CPU_STEPS_PER_S, CPU_PARTICLE_STEPS_PER_S / n)
-    gpu = steps / min(GPU_STEPS_PER_S, GPU_PARTICLE_STEPS_PER_S / n)
+    from .engine import Simulation
+
+    if int(scene.counts().max()) <= Simulation.FUSED_MAX_N["cuda"]:
+        gpu = steps / min(GPU_FUSED_STEPS_PER_S, GPU_FUSED_PARTICLE_STEPS_PER_S / n)
+    else:
+        gpu = steps / min(GPU_STEPS_PER_S, GPU_PARTICLE_STEPS_PER_S / n)
     hint = (cfg.experiment.get("params") or {}).get("cpu_s_estimate")
     if hint is not None:  # an analysis that does its own runs (accuracy_vs_cost) states its cost
         cpu = gpu = float(hint)
