@@ -26,6 +26,12 @@ def test_classifier_on_synthetic_traces():
     assert classify_phase(np.r_[t, 25000.0], np.r_[steady, 1e4])[0] == "uniform"
     assert majority(["uniform"] * 6 + ["stopped"] * 4) == "uniform"
     assert majority(["uniform"] * 5 + ["stopped"] * 5) == "mixed"
+    # an interrupted run (planned to t = 20000, cut at 2000) leaves the undecided undecided
+    cut = t <= 2000
+    assert classify_phase(t[cut], steady[cut], t_planned=20000.0) == ("undecided", 2000.0)
+    assert classify_phase(t[cut], steady[cut], t_planned=2000.0)[0] == "uniform"  # a short run by design
+    assert classify_phase(t[cut], grow[cut], t_planned=20000.0)[0] == "undecided"  # passes 500 only at t ~ 1e4
+    assert majority(["undecided"] * 6 + ["stopped"] * 4) == "undecided"
 
 
 def test_order_parameter_limits():

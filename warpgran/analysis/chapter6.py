@@ -22,11 +22,13 @@ PHASE_DEFAULTS = {"e_accelerated": 500.0, "e_stopped": 1e-6, "t_decide": 20000.0
 BEHAVIOURS = ("accelerated", "uniform", "stopped")
 
 
-def classify_phase(time, energy, e_accelerated=500.0, e_stopped=1e-6, t_decide=20000.0):
+def classify_phase(time, energy, e_accelerated=500.0, e_stopped=1e-6, t_decide=20000.0, t_planned=None):
     """(behaviour, decision time) of one E-bar(t) series by the section 6.2 rule.
 
     The decision time is when E first exceeded ``e_accelerated`` or fell below ``e_stopped``;
-    for uniform flow it is the last time looked at (min(t_end, t_decide))."""
+    for uniform flow it is the last time looked at (min(t_end, t_decide)). ``t_planned``: the
+    run's configured end; a series that stops before min(t_planned, t_decide) without a decision
+    (an interrupted run) is "undecided", not "uniform"."""
     time = np.asarray(time, float)
     energy = np.asarray(energy, float)
     sel = time <= t_decide + 1e-9
@@ -39,13 +41,15 @@ def classify_phase(time, energy, e_accelerated=500.0, e_stopped=1e-6, t_decide=2
         return "accelerated", float(t[first_acc])
     if first_stop is not None:
         return "stopped", float(t[first_stop])
+    if t_planned is not None and t[-1] < min(float(t_planned), t_decide) * (1 - 1e-9) - 1e-9:
+        return "undecided", float(t[-1])
     return "uniform", float(t[-1])
 
 
 def majority(labels) -> str:
     """The behaviour of more than half of the trials, else "mixed" (figure 6.3's rule)."""
     labels = list(labels)
-    for b in BEHAVIOURS:
+    for b in BEHAVIOURS + ("undecided",):
         if sum(1 for x in labels if x == b) > 0.5 * len(labels):
             return b
     return "mixed"
@@ -118,7 +122,9 @@ def _classify_all(ds, params):
     t = ds["time"].values
     e = ds["energy"].values
     p = {**PHASE_DEFAULTS, **params}
-    res = [classify_phase(t, e[:, r], p["e_accelerated"], p["e_stopped"], p["t_decide"]) for r in range(len(reps))]
+    t_planned = None if ds.attrs.get("stopped_early_at") is not None else ds.attrs.get("t_end")
+    res = [classify_phase(t, e[:, r], p["e_accelerated"], p["e_stopped"], p["t_decide"], t_planned)
+           for r in range(len(reps))]
     return reps, res
 
 
@@ -147,10 +153,11 @@ def phase_diagram(run_dir, store_path, cfg, mat) -> dict:
         points.setdefault((row["sin_theta"], row["rho"]), []).append(b)
     table = []
     for (st, rho), labels in sorted(points.items()):
-        frac = {b: labels.count(b) / len(labels) for b in BEHAVIOURS}
+        frac = {b: labels.count(b) / len(labels) for b in BEHAVIOURS + ("undecided",)}
         table.append({"sin_theta": st, "rho": rho, "behaviour": majority(labels), "trials": len(labels), **frac})
     style = {"accelerated": dict(marker="s", mfc="none", mec="k"), "uniform": dict(marker="s", mfc="k", mec="k"),
-             "stopped": dict(marker="+", color="k"), "mixed": dict(marker="x", color="0.5")}
+             "stopped": dict(marker="+", color="k"), "mixed": dict(marker="x", color="0.5"),
+             "undecided": dict(marker="s", mfc="0.7", mec="0.7")}
     fig, ax = plt.subplots(figsize=(5.5, 4.5))
     for b, st in style.items():
         pts = [(p["sin_theta"], p["rho"]) for p in table if p["behaviour"] == b]
@@ -165,10 +172,10 @@ def phase_diagram(run_dir, store_path, cfg, mat) -> dict:
     fig.savefig(os.path.join(run_dir, "phase_diagram.png"), dpi=120)
     plt.close(fig)
     with open(os.path.join(run_dir, "phase_diagram.csv"), "w") as fh:
-        fh.write("sin_theta,rho,behaviour,trials,accelerated,uniform,stopped\n")
+        fh.write("sin_theta,rho,behaviour,trials,accelerated,uniform,stopped,undecided\n")
         for p in table:
             fh.write(f"{p['sin_theta']},{p['rho']},{p['behaviour']},{p['trials']},{p['accelerated']:.3f},"
-                     f"{p['uniform']:.3f},{p['stopped']:.3f}\n")
+                     f"{p['uniform']:.3f},{p['stopped']:.3f},{p['undecided']:.3f}\n")
     return {"points": table, "stopped_early_at": ds.attrs.get("stopped_early_at")}
 
 
