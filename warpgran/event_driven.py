@@ -86,6 +86,7 @@ import time as _time
 import numpy as np
 
 from .analysis.ihs import impulse_core, wall_reduced_masses
+from .engine import Observables as _EngineObservables
 from .engine import SimulationError
 from .material import ParameterError, WallCollision, from_restitution
 from .scene import Scene
@@ -240,19 +241,16 @@ class HardDiskModel:
                 f"beta_w={b_w:.6g} t_c={self.t_c:.3g} tc_model={self.tc_model} v_rest={self.v_rest:.3g}")
 
 
-@dataclasses.dataclass
-class Observables:
-    """Per-disk accumulators, as :class:`warpgran.engine.Observables` (time in units of dt =
-    step_unit; see the module docstring)."""
+Observables = _EngineObservables  # the same per-disk accumulators as the DEM's
 
-    steps: int
-    dt: float
-    steps_pp: np.ndarray
-    steps_floor: np.ndarray
-    steps_multi: np.ndarray
-    begun_pp: np.ndarray
-    begun_floor: np.ndarray
-    energy_sum: np.ndarray
+
+def _fold(d: float, period: float) -> float:
+    """Minimum image of a coordinate difference (|d| < period on entry), as kernels.fold."""
+    if d > 0.5 * period:
+        return d - period
+    if d < -0.5 * period:
+        return d + period
+    return d
 
 
 # ----------------------------------------------------------------------------- root finding
@@ -549,16 +547,9 @@ class EventDrivenSimulation:
         ti, tj = now - self.t0[i], now - self.t0[j]
         dx = (self.x[i] + (self.vx[i] + 0.5 * self.ax[i] * ti) * ti) - (self.x[j] + (self.vx[j] + 0.5 * self.ax[j] * tj) * tj)
         dy = (self.y[i] + (self.vy[i] + 0.5 * self.ay[i] * ti) * ti) - (self.y[j] + (self.vy[j] + 0.5 * self.ay[j] * tj) * tj)
-        L = self.L
-        if dx > 0.5 * L:
-            dx -= L
-        elif dx < -0.5 * L:
-            dx += L
+        dx = _fold(dx, self.L)
         if self.Ly is not None:
-            if dy > 0.5 * self.Ly:
-                dy -= self.Ly
-            elif dy < -0.5 * self.Ly:
-                dy += self.Ly
+            dy = _fold(dy, self.Ly)
         t = _contact_time(dx, dy, (self.vx[i] + self.ax[i] * ti) - (self.vx[j] + self.ax[j] * tj),
                           (self.vy[i] + self.ay[i] * ti) - (self.vy[j] + self.ay[j] * tj),
                           self.ax[i] - self.ax[j], self.ay[i] - self.ay[j], self.r[i] + self.r[j])
@@ -568,11 +559,7 @@ class EventDrivenSimulation:
     def _floor_disk(self, i: int, k: int, now: float) -> None:
         ti = now - self.t0[i]
         dx = self.x[i] + (self.vx[i] + 0.5 * self.ax[i] * ti) * ti - self.fx[k]
-        L = self.L
-        if dx > 0.5 * L:
-            dx -= L
-        elif dx < -0.5 * L:
-            dx += L
+        dx = _fold(dx, self.L)
         dy = self.y[i] + (self.vy[i] + 0.5 * self.ay[i] * ti) * ti
         t = _contact_time(dx, dy, self.vx[i] + self.ax[i] * ti, self.vy[i] + self.ay[i] * ti, self.ax[i], self.ay[i],
                           self.r[i] + self.fr)
@@ -764,16 +751,9 @@ class EventDrivenSimulation:
         self._sync(i, t)
         self._sync(j, t)
         dx, dy = self.x[i] - self.x[j], self.y[i] - self.y[j]
-        L = self.L
-        if dx > 0.5 * L:
-            dx -= L
-        elif dx < -0.5 * L:
-            dx += L
+        dx = _fold(dx, self.L)
         if self.Ly is not None:
-            if dy > 0.5 * self.Ly:
-                dy -= self.Ly
-            elif dy < -0.5 * self.Ly:
-                dy += self.Ly
+            dy = _fold(dy, self.Ly)
         dist = math.sqrt(dx * dx + dy * dy)
         nx, ny = dx / dist, dy / dist
         tx, ty = -ny, nx
@@ -857,11 +837,7 @@ class EventDrivenSimulation:
     def _collide_fdisk(self, i: int, k: int, t: float) -> None:
         self._sync(i, t)
         dx = self.x[i] - self.fx[k]
-        L = self.L
-        if dx > 0.5 * L:
-            dx -= L
-        elif dx < -0.5 * L:
-            dx += L
+        dx = _fold(dx, self.L)
         dy = self.y[i]
         dist = math.sqrt(dx * dx + dy * dy)
         nx, ny = dx / dist, dy / dist
