@@ -46,6 +46,13 @@ def test_order_parameter_limits():
     t = np.arange(100.0)
     a = np.where(t < 60, 0.03, 0.8)
     assert onset_time(t, a)[0] == 60.0
+    # a cluster that grows over a while and then saturates (as on the L = 1002 slope): the onset
+    # is the half-way crossing, not hidden by a baseline taken over the growth itself
+    t = np.arange(0.0, 5000.0, 1.0)
+    a = 0.07 + 0.48 / (1 + np.exp(-(t - 600.0) / 80.0))
+    t_on, thr = onset_time(t, a)
+    assert thr == pytest.approx(0.07 + 0.24, abs=0.01) and t_on == pytest.approx(600.0, abs=10)
+    assert onset_time(t, np.full(t.size, 0.07))[0] is None  # no cluster, no onset
 
 
 @pytest.fixture(scope="module")

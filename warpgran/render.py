@@ -231,8 +231,16 @@ def _cbar_label(color: str) -> str:
     return {"speed": r"speed $|v|$  [$\sqrt{gd}$]", "spin": r"spin $\omega$  [$\sqrt{g/d}$]"}[color]
 
 
+#: the y range drawn reaches the highest disk unless a few disks fly far above the flow: then it
+#: stops at Y_CLIP_FACTOR times the height under which Y_CLIP_QUANTILE of the disks are (the
+#: title counts the disks above; on the long slope some jump to y ~ 100 over a flow of y ~ 10;
+#: only for replicas of at least Y_CLIP_MIN_DISKS disks)
+Y_CLIP_QUANTILE, Y_CLIP_FACTOR, Y_CLIP_MIN_DISKS = 0.95, 1.5, 500
+
+
 def _extent(ds, mask, indices) -> tuple[float, float]:
-    """(y0, y1): a y range containing the floor and the disks of the given snapshots."""
+    """(y0, y1): a y range containing the floor and the disks of the given snapshots (all of
+    them, or all but a few high fliers, see Y_CLIP_QUANTILE)."""
     kind, fx, fd = floor_info(ds)
     r = 0.5 * np.asarray(ds["diameter"].values, float)[mask]
     top, bot = -np.inf, np.inf
@@ -240,7 +248,9 @@ def _extent(ds, mask, indices) -> tuple[float, float]:
         y = fr["y"]
         ok = np.isfinite(y)
         if ok.any():
-            top = max(top, float((y[ok] + r[ok]).max()))
+            yt = y[ok] + r[ok]
+            cap = Y_CLIP_FACTOR * float(np.quantile(yt, Y_CLIP_QUANTILE)) if yt.size >= Y_CLIP_MIN_DISKS else np.inf
+            top = max(top, float(min(yt.max(), cap)))
             bot = min(bot, float((y[ok] - r[ok]).min()))
     if not np.isfinite(top):
         top, bot = 1.0, 0.0
@@ -345,7 +355,11 @@ def draw_snapshot(ds_or_path, snap: int = -1, ax=None, color: str = "speed", enl
     if norm is None:
         norm = _norm(color, _values(fr, color))
     coll = sc.disks(ax, fr, norm)
-    ax.set_title(sc.title(k, t))
+    title = sc.title(k, t)
+    above = int(np.sum(np.asarray(fr["y"], float) - sc.r > sc.y1 + 1e-9))
+    if above:
+        title += f"; {above} disk{'s' if above > 1 else ''} above the frame"
+    ax.set_title(title)
     if colorbar and color != "none":
         cb = ax.figure.colorbar(coll, ax=ax, fraction=0.04, pad=0.01, shrink=0.9)
         cb.set_label(_cbar_label(color))

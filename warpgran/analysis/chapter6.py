@@ -62,12 +62,24 @@ def order_parameter(density) -> np.ndarray:
     return f[..., 1:].max(axis=-1) / np.maximum(f[..., 0], 1e-300)
 
 
-def onset_time(time, a, threshold=None, baseline=0.2, hold=5):
-    """First time the order parameter stays above threshold for ``hold`` rows (None if never)."""
+def onset_time(time, a, threshold=None, baseline=0.05, late=0.25, hold=5):
+    """(onset time, threshold): the first time the order parameter A(t) stays above the
+    threshold for ``hold`` rows (None if never).
+
+    Default threshold: half-way between the early level (median of A over the first
+    ``baseline`` fraction of the rows, the uniform stage) and the late plateau (median over the
+    last ``late`` fraction), when the plateau is a cluster (> 0.3 and > 3x the early level);
+    otherwise 0.3 or 3x the early level, whichever is larger (then a run that never clusters
+    gives None)."""
     time, a = np.asarray(time, float), np.asarray(a, float)
     if threshold is None:
         n0 = max(3, int(baseline * a.size))
-        threshold = max(0.3, 3.0 * float(np.median(a[1:n0])) if n0 > 1 else 0.3)
+        a0 = float(np.median(a[1:n0])) if a.size > 3 else 0.0
+        a1 = float(np.median(a[-max(3, int(late * a.size)):]))
+        if a1 > 0.3 and a1 > 3.0 * a0:
+            threshold = 0.5 * (a0 + a1)
+        else:
+            threshold = max(0.3, 3.0 * a0)
     above = a > threshold
     run = 0
     for i, flag in enumerate(above):
