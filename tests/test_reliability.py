@@ -134,13 +134,16 @@ def _cli(*args, **kw):
                             stderr=subprocess.PIPE, text=True, **kw)
 
 
-def test_sigint_flushes_checkpoints_and_exits_cleanly(tmp_path):
+@pytest.mark.parametrize("delay", [0.0, 1.0])
+def test_sigint_flushes_checkpoints_and_exits_cleanly(tmp_path, delay):
+    """SIGINT as soon as the first checkpoint exists (delay 0: the window right after start-up,
+    where a fresh clone's compile makes it late) or a second into the run."""
     d = tmp_path / "int"
     p = _cli("+experiment=collisional_flow", "scale=ci", "run.t_end=5000", "output.checkpoint_every_s=0.2",
              "output.progress=none", f"hydra.run.dir={d}")
     ck = d / "checkpoint.npz"
     t0 = time.time()
-    while time.time() - t0 < 60 and not (ck.exists() and ck.stat().st_mtime > t0 + 1.0):
+    while time.time() - t0 < 60 and not (ck.exists() and ck.stat().st_mtime > t0 + delay):
         time.sleep(0.05)
     p.send_signal(signal.SIGINT)
     out, err = p.communicate(timeout=60)

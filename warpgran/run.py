@@ -225,22 +225,25 @@ def _simulate(cfg, run_dir: str, stop_after_rows: int | None = None) -> dict:
             "disk_collisions_pp": obs.begun_pp, "disk_collisions_floor": obs.begun_floor,
             "disk_contact_steps_pp": obs.steps_pp, "disk_contact_steps_floor": obs.steps_floor})
 
-    if not resume:
-        st, _, _, obs = record_row()
-        record_snapshot(st, obs)
-        store.flush(sim.step)
-        _save_checkpoint(run_dir, sim, store, {})
-
     from .analysis.chapter6 import PHASE_DEFAULTS
 
-    phase = {**PHASE_DEFAULTS, **dict(cfg.experiment.get("params") or {})}
-    e_max = np.zeros(scene.n_replicas)
-    if resume and store.n_time:
-        e_max = np.max(store.read("energy"), axis=0)
-    progress = Progress(cfg.output.progress, total, sim.dt, cfg.output.log_every_s, start_step=sim.step)
-    t_flush = t_ckpt = time.perf_counter()
-    rows = 0
+    progress = Progress("none", 0, sim.dt, 1.0)  # replaced below; lets the handlers close it
     try:
+        # the initial outputs are inside the handlers: a SIGINT right after the first
+        # checkpoint must still mark the store "interrupted"
+        if not resume:
+            st, _, _, obs = record_row()
+            record_snapshot(st, obs)
+            store.flush(sim.step)
+            _save_checkpoint(run_dir, sim, store, {})
+
+        phase = {**PHASE_DEFAULTS, **dict(cfg.experiment.get("params") or {})}
+        e_max = np.zeros(scene.n_replicas)
+        if resume and store.n_time:
+            e_max = np.max(store.read("energy"), axis=0)
+        progress = Progress(cfg.output.progress, total, sim.dt, cfg.output.log_every_s, start_step=sim.step)
+        t_flush = t_ckpt = time.perf_counter()
+        rows = 0
         while sim.step < total:
             target = min(total, (sim.step // n_every + 1) * n_every)
             sim.run(target - sim.step)
