@@ -55,6 +55,8 @@ def test_quartic_entry_time_against_numpy_roots():
         if c[4] <= 0 and c[3] < 0:
             assert t == 0.0
             continue
+        if c[4] <= 0:  # in contact and parting: the return to the present depth, f - c0 = t h(t)
+            c = c[:4]
         r = [z.real for z in np.roots(c) if abs(z.imag) < 1e-9 and z.real > 0 and np.polyval(np.polyder(c), z.real) < 0]
         assert t == pytest.approx(min(r), rel=1e-10, abs=1e-12) if r else t == math.inf
 
@@ -383,3 +385,60 @@ def test_benchmark_returns_a_record():
     for k in ("ed_events_per_s", "dem_wall_s_for_t_sim", "speedup", "device", "dem_steps_per_s"):
         assert k in r
     assert r["ed_events"] > 100 and r["ed_events_per_s"] > 0 and r["dem_steps_timed"] == 500
+
+
+# ----------------------------------------------------------------------------- missed floor contacts
+def test_a_disk_parting_from_a_bump_by_less_than_round_off_comes_back():
+    """Regression: a disk touching a floor disk (overlap -1e-15 in |d|^2 - R^2, round-off) and
+    parting at 1.6e-8 never reaches f = |d|^2 - R^2 > 0 again, so the old bracket ("f falls from
+    >= 0") found no return and the disk passed through the bump (replica 5 of the 6-replica quick
+    collisional flow at t = 10.72, then in free fall: E ~ t^2)."""
+    from warpgran.event_driven import _contact_time
+
+    ang, vn, vt, g = 1.2, 1.6e-8, 0.24, (0.45, -0.893)
+    n = np.array([math.cos(ang), math.sin(ang)])
+    d = n * math.sqrt(1.0 - 1e-15)
+    v = vn * n + vt * np.array([-n[1], n[0]])
+    t = _contact_time(d[0], d[1], v[0], v[1], g[0], g[1], 1.0)
+    g_n = -(n @ np.array(g)) - vt**2  # gravity into the bump less the centripetal part (R = 1)
+    assert t == pytest.approx(2.0 * vn / g_n, rel=1e-3)  # back after one micro-bounce
+
+
+def test_collisional_flow_seed_5_keeps_every_disk_above_the_bumps():
+    """Regression: seed 5 of the quick collisional flow lost disk 34 into floor disk 39 at
+    t = 10.72 (a missed contact, read every 0.05)."""
+    sim = EventDrivenSimulation(S.slope(50, 0.45, floor="bumpy", n_s=50, seed=5), HardDiskModel(0.7, 0.7, 0.5))
+    fx = np.asarray(sim.fx)
+    for k in range(1, 241):
+        sim.run_until(0.05 * k)
+        x = sim.state()["x"]
+        dx = x[:, :1] - fx[None, :]
+        dx -= sim.L * np.round(dx / sim.L)
+        assert np.sqrt(dx**2 + x[:, 1:] ** 2).min() > 1.0 - 1e-9, sim.t
+
+
+def test_safety_net_stops_a_disk_below_or_inside_the_floor(monkeypatch):
+    """A disk below the floor, inside a floor disk (a missed contact: here the contact finder
+    is switched off) or with a non-finite state stops the run with a SimulationError that names
+    the disk and the time, within a few events (cell crossings are events)."""
+    import warpgran.event_driven as ED
+
+    model = HardDiskModel(0.7, 0.7, 0.5)
+    sim = EventDrivenSimulation(S.slope(1, 0.45, floor="bumpy", n_s=8, seed=0), model)
+    sim.y[0] = -0.3  # already through
+    sim._rebuild()
+    with pytest.raises(ED.SimulationError, match=r"t = .*disk 0 \(replica 0\) went below the floor \(y = "):
+        sim.run_until(10.0)
+    assert sim.t < 2.0
+
+    monkeypatch.setattr(ED, "_quartic_entry", lambda *c: math.inf)  # every floor-disk contact missed
+    sim = EventDrivenSimulation(S.slope(1, 0.45, floor="bumpy", n_s=8, seed=0), model)
+    with pytest.raises(ED.SimulationError, match=r"disk 0 \(replica 0\) (is inside floor disk \d|went below the floor)"):
+        sim.run_until(10.0)
+    monkeypatch.undo()
+
+    sim = EventDrivenSimulation(one_disk([3.0, 5.0], [1.0, 0.0]), model)
+    sim.vx[0] = math.nan
+    sim._rebuild()
+    with pytest.raises(ED.SimulationError, match="disk 0 .*non-finite"):
+        sim.run_until(5.0)

@@ -21,7 +21,11 @@ stale and dropped):
   :func:`_quartic_entry`: the real roots of the cubic f'(t) (closed form) cut t > 0 into pieces on
   which f is monotone; the first piece where f falls from >= 0 to < 0 brackets the contact, which
   a safeguarded Newton iteration (bisection fallback) converges to round-off. This is exact up to
-  round-off (no time step, no sampling) and ~10x faster than ``numpy.roots`` (40 us a call);
+  round-off (no time step, no sampling) and ~10x faster than ``numpy.roots`` (40 us a call).
+  Bodies in contact (f(0) <= 0, round-off) that part come back when f returns to f(0)
+  (:func:`_cubic_entry`), and a disk pressed into a bump leaves it at >= LIFT |g| t_c, so that
+  a contact is never missed and micro-bounces never stall the clock; a safety net
+  (:meth:`EventDrivenSimulation._check`) stops the run if a disk is ever below or inside the floor;
 * cell crossing. Cells of width >= the largest contact distance tile the periodic x (and y if
   periodic; open y rows are hashed in a dict). A disk is predicted against the disks of the 3 x 3
   cells around it; when it crosses into a new cell only the newly adjacent row of cells is
@@ -316,6 +320,15 @@ def _quartic_entry(c4: float, c3: float, c2: float, c1: float, c0: float) -> flo
     if c0 <= 0.0:
         if c1 < 0.0:
             return 0.0
+        # In contact (c0 < 0: overlap by round-off, as after a collision) and not approaching.
+        # The test below "f falls from >= 0" would miss the return when the bodies part by less
+        # than |c0| (a normal speed below ~1e-8, a disk nearly resting on a bump): the disk then
+        # passed through the floor disk. Measure from the present depth instead: f = c0 + t h(t).
+        if c1 == 0.0:
+            if c2 < 0.0 or (c2 == 0.0 and c3 < 0.0):
+                return 0.0
+            return _cross_time(c2, c3, c4, up=False)  # h / t = c2 + c3 t + c4 t^2
+        return _cubic_entry(c4, c3, c2, c1)
     crit = sorted(t for t in _cubic_roots(4.0 * c4, 3.0 * c3, 2.0 * c2, c1) if t > 0.0)
     a, fa = 0.0, c0
     for b in crit:
@@ -332,6 +345,42 @@ def _quartic_entry(c4: float, c3: float, c2: float, c1: float, c0: float) -> flo
                     if f == 0.0:
                         break
                 fp = ((4.0 * c4 * t + 3.0 * c3) * t + 2.0 * c2) * t + c1
+                tn = t - f / fp if fp < 0.0 else 0.5 * (lo + hi)
+                if not (lo < tn < hi):
+                    tn = 0.5 * (lo + hi)
+                if abs(tn - t) <= 4e-16 * max(abs(t), 1e-300) or hi - lo <= 4e-16 * hi:
+                    t = tn
+                    break
+                t = tn
+            return t
+        a, fa = b, fb
+    return INF
+
+
+def _cubic_entry(c3: float, c2: float, c1: float, c0: float) -> float:
+    """First t > 0 at which h(t) = c3 t^3 + c2 t^2 + c1 t + c0 (c3 > 0, h(0) = c0 > 0) falls
+    through 0, or inf: :func:`_quartic_entry`'s bracketing, with the roots of the quadratic h'."""
+    A, B, C = 3.0 * c3, 2.0 * c2, c1
+    D = B * B - 4.0 * A * C
+    crit = []
+    if D > 0.0:
+        sq = math.sqrt(D)
+        q = -0.5 * (B + (sq if B >= 0.0 else -sq))
+        crit = sorted(t for t in (q / A, C / q if q != 0.0 else -1.0) if t > 0.0)
+    a, fa = 0.0, c0
+    for b in crit:
+        fb = ((c3 * b + c2) * b + c1) * b + c0
+        if fa >= 0.0 and fb < 0.0:
+            t, lo, hi = a, a, b
+            for _ in range(60):
+                f = ((c3 * t + c2) * t + c1) * t + c0
+                if f > 0.0:
+                    lo = t
+                else:
+                    hi = t
+                    if f == 0.0:
+                        break
+                fp = (3.0 * c3 * t + 2.0 * c2) * t + c1
                 tn = t - f / fp if fp < 0.0 else 0.5 * (lo + hi)
                 if not (lo < tn < hi):
                     tn = 0.5 * (lo + hi)
@@ -401,6 +450,7 @@ class EventDrivenSimulation:
         grav = scene.gravity[scene.replica]
         self.gx = grav[:, 0].astype(float).tolist()
         self.gy = grav[:, 1].astype(float).tolist()
+        self.g_abs = np.hypot(grav[:, 0], grav[:, 1]).astype(float).tolist()
         if fl.kind != "none" and np.any(grav[:, 1] >= 0):
             raise ParameterError("gravity must point into the floor (g_y < 0) for a scene with a floor")
         if scene.overlaps(tol=1e-12):
@@ -488,6 +538,7 @@ class EventDrivenSimulation:
         self.n_rest = 0
         self.t_first_rest = None
         self.n_pocket = 0
+        self.n_lift = 0
         self.n_crossings = 0
         self.steps_done = 0
 
@@ -801,6 +852,8 @@ class EventDrivenSimulation:
             else:
                 self._set_floor_mode(k)
         elif mode == POCKET:
+            if self.vx[k] == 0.0 and self.vy[k] == 0.0 and self.om[k] == 0.0:
+                return  # not hit (a partner's event without approach): it stays at rest
             self._release(k)
         self._predict(k)
 
@@ -854,6 +907,19 @@ class EventDrivenSimulation:
             self.vx[i] += (j_n * nx + j_t * tx) / m
             self.vy[i] += (j_n * ny + j_t * ty) / m
             self.om[i] -= self.r[i] * j_t / self.I[i]
+            # Minimum bounce: a take-off slower than v_lift = LIFT |g| t_c from a bump that gravity
+            # presses the disk into leaves at v_lift (energy gained <= m v_lift^2 / 2 = 1e-9 m at
+            # t_c = 1e-3; each bounce then lasts >= 2 LIFT t_c = t_c / 10, a TC contact). Without
+            # it the normal speed of a disk rolling over a bump decays to round-off and the bounces
+            # (each 2 v_n / g_n long) stall the clock (Zeno), or, before the fix of
+            # _quartic_entry, the disk passed through the bump.
+            vr = self.LIFT * self.model.t_c * self.g_abs[i]
+            if nx * self.gx[i] + ny * self.gy[i] < 0.0:
+                v_out = nx * self.vx[i] + ny * self.vy[i]
+                if v_out < vr:
+                    self.vx[i] += (vr - v_out) * nx
+                    self.vy[i] += (vr - v_out) * ny
+                    self.n_lift += 1
             self.c_fl[i] += 1
             self.n_collisions += 1
             self._bookkeep(i, -2 - k, t)
@@ -985,29 +1051,81 @@ class EventDrivenSimulation:
         t_wall = _time.perf_counter()
         heap, cnt = self.heap, self.cnt
         pop = heapq.heappop
+        same = 0
         try:
             while heap and heap[0][0] <= t_end:
                 t, _, kind, i, j, ci, cj = pop(heap)
                 if ci != cnt[i] or (kind == EV_PP and cj != cnt[j]):
                     self.n_stale += 1
                     continue
+                if t == self.t:
+                    same += 1
+                    if same > self.STALL_EVENTS:
+                        raise SimulationError(
+                            f"event-driven run stalled at t = {t:.12g}: {same} events at one instant (last: disk {i}, "
+                            f"{'disk ' + str(j) if kind == EV_PP else 'event kind ' + str(kind)})")
+                else:
+                    same = 0
                 self.t = t
                 self.n_events += 1
                 if kind == EV_CROSS:
                     self._cross(i, j, t)
                 elif kind == EV_PP:
                     self._collide_pp(i, j, t)
+                    self._check(j, t)
                 elif kind == EV_FDISK:
                     self._collide_fdisk(i, j, t)
                 elif kind == EV_FLAT:
                     self._collide_flat(i, t)
                 else:
                     self._slip_end(i, t)
+                self._check(i, t)
             for i in range(self.n):
                 self._sync(i, t_end)
             self.t = t_end
         finally:
             self.wall_time += _time.perf_counter() - t_wall
+
+    #: the slowest take-off from a floor disk that presses a disk, in units of |g| t_c
+    LIFT = 0.05
+    #: events at one instant after which the run is stopped as stalled (a Zeno cascade)
+    STALL_EVENTS = 100_000
+    #: relative overlap with a floor body beyond round-off that stops the run
+    OVERLAP_TOL = 1e-6
+
+    def _check(self, i: int, t: float) -> None:
+        """The safety net, after every event of disk i (its state is at t): a non-finite state, a
+        disk below the floor (y < 0) or inside a floor body stops the run with a SimulationError
+        (as the DEM's check), so a missed contact cannot go on as a disk in free fall."""
+        x, y = self.x[i], self.y[i]
+        if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(self.vx[i]) and math.isfinite(self.vy[i])
+                and math.isfinite(self.om[i]) and math.isfinite(t)):
+            raise SimulationError(f"run stopped at t = {t:.9g}: disk {i} (replica {self.rep[i]}) has a non-finite "
+                                  f"state (x = {x}, y = {y}, v = ({self.vx[i]}, {self.vy[i]}), omega = {self.om[i]})")
+        kind = self.floor_kind
+        if kind == "none" or self.Ly is not None:
+            return
+        if y < 0.0:
+            raise SimulationError(f"run stopped at t = {t:.9g}: disk {i} (replica {self.rep[i]}) went below the floor "
+                                  f"(y = {y:.6g} < 0): a missed floor contact")
+        r, tol = self.r[i], self.OVERLAP_TOL
+        if kind == "flat":
+            if y < r * (1.0 - tol):
+                raise SimulationError(f"run stopped at t = {t:.9g}: disk {i} (replica {self.rep[i]}) is inside the "
+                                      f"flat floor (y = {y:.9g} < r = {r:.6g}): a missed floor contact")
+            return
+        R = r + self.fr
+        if y >= R:
+            return
+        ns = len(self.fx)
+        k0 = int(math.floor(x / self.fspacing))
+        for k in (k0 - 1, k0, k0 + 1, k0 + 2):
+            k %= ns
+            dx = _fold(x - self.fx[k], self.L)
+            d2 = dx * dx + y * y
+            if d2 < (R * (1.0 - tol)) ** 2:
+                raise SimulationError(f"run stopped at t = {t:.9g}: disk {i} (replica {self.rep[i]}) is inside floor "
+                                      f"disk {k} (distance {math.sqrt(d2):.9g} < {R:.6g}): a missed floor contact")
 
     def run(self, steps: int, check_every: int = 1) -> None:
         """Advance by ``steps`` units of dt (= step_unit), as :meth:`warpgran.engine.Simulation.run`."""
@@ -1065,7 +1183,7 @@ class EventDrivenSimulation:
         return {"engine": "event_driven", "events": self.n_events, "collisions": self.n_collisions,
                 "events_per_s": self.n_events / w if w > 0 else math.nan, "stale_events": self.n_stale,
                 "cell_crossings": self.n_crossings, "tc_collisions": self.n_tc, "rest_on_floor": self.n_rest,
-                "rest_in_pocket": self.n_pocket, "collapses": len(self.collapses), "collapse_episodes": eps,
+                "rest_in_pocket": self.n_pocket, "min_bounces": self.n_lift, "collapses": len(self.collapses), "collapse_episodes": eps,
                 "t_c_model": self.model.t_c, "tc_model": self.model.tc_model,
                 "first_collapse_t": self.collapses[0]["t"] if self.collapses else None,
                 "t_first_rest": self.t_first_rest}
@@ -1084,7 +1202,7 @@ class EventDrivenSimulation:
         d["ed_plast"] = np.asarray([(-10**9 if p is None else p) for p in self.plast], dtype=np.int64)
         d["ed_scalars"] = np.asarray(json.dumps({
             "t": self.t, "steps_done": self.steps_done, "n_events": self.n_events, "n_collisions": self.n_collisions,
-            "n_stale": self.n_stale, "n_tc": self.n_tc, "n_rest": self.n_rest, "n_pocket": self.n_pocket,
+            "n_stale": self.n_stale, "n_tc": self.n_tc, "n_rest": self.n_rest, "n_pocket": self.n_pocket, "n_lift": self.n_lift,
             "t_first_rest": self.t_first_rest, "n_crossings": self.n_crossings, "collapses": self.collapses, "hist": self.hist,
             "tpair": [sorted(tp.items()) for tp in self.tpair]}, default=float))
         d["signature"] = np.asarray(f"event_driven n={self.n} L={self.L}")
@@ -1103,6 +1221,7 @@ class EventDrivenSimulation:
         for k in ("t", "steps_done", "n_events", "n_collisions", "n_stale", "n_tc", "n_rest", "n_pocket",
                   "t_first_rest", "n_crossings", "collapses", "hist"):
             setattr(self, k, s[k])
+        self.n_lift = int(s.get("n_lift", 0))
         self.hist = [[(int(p), float(t)) for p, t in h] for h in self.hist]
         if "tpair" in s:
             self.tpair = [{int(p): float(t) for p, t in tp} for tp in s["tpair"]]
