@@ -14,9 +14,65 @@ from warpgran import scene as S
 from warpgran.engine import Simulation
 
 
+def _same(a, b):
+    worst = 0.0
+    for key in ("x", "v", "omega"):
+        worst = max(worst, float(np.abs(a.state()[key] - b.state()[key]).max()))
+    oa, ob = a.observables(), b.observables()
+    counts = all(np.array_equal(getattr(oa, f), getattr(ob, f))
+                 for f in ("steps_pp", "steps_floor", "steps_multi", "begun_pp", "begun_floor"))
+    return worst, counts and a.n_builds == b.n_builds
+
+
+def lane_checks(dev, report) -> bool:
+    """The lane-per-disk kernel (barriers, double buffer, packing) against the loop kernel on CUDA:
+    the CPU tests run it one step per launch, only a GPU runs a block of steps in lock-step."""
+    mat = M.TABLE_6_1
+    good = True
+    sc = S.Scene.stack([S.slope(nn, 0.45, floor="bumpy", n_s=20, seed=s) for s, nn in enumerate((20, 12, 25, 20))])
+    for integ in ("ab2", "gear3", "verlet"):
+        for blk in (None, 64):
+            runs = []
+            for fz in ("loop", "lane"):
+                s_ = Simulation(sc, mat, integrator=integ, dt=1e-4, device=dev, path="fused", fused=fz, skin=0.05,
+                                fused_block=blk if fz == "lane" else None, block=1000)
+                s_.run(20000)
+                runs.append(s_)
+            worst, counts = _same(*runs)
+            ok = worst == 0.0 and counts
+            good &= ok
+            report(f"lane = loop, 4 replicas, thin skin ({integ}, block {runs[1].fused_block}, {runs[1].n_blocks} blocks)",
+                   ok, f"max diff {worst:.2e}, counters equal {counts}, builds {runs[0].n_builds}")
+    sc = S.slope(1000, 0.45, floor="bumpy", n_s=1000, seed=0)
+    runs = []
+    for fz in ("loop", "lane"):
+        s_ = Simulation(sc, mat, integrator="gear3", dt=1e-4, device=dev, path="fused", fused=fz, block=1000)
+        s_.run(20000)
+        runs.append(s_)
+    worst, counts = _same(*runs)
+    ok = worst == 0.0 and counts
+    good &= ok
+    report("lane = loop, long slope N = 1000 (block 1024, gear3)", ok,
+           f"max diff {worst:.2e}, E(t=2) = {runs[1].mean_energy()[0]:.4f} (CPU graph: 1.1642)")
+    scenes = [S.slope(20, 0.45, floor="bumpy", n_s=20, seed=sd) for sd in (0, 1, 2)]
+    b = Simulation(S.Scene.stack(scenes), mat, integrator="gear3", device=dev, path="fused", fused="lane",
+                   fused_block=64)
+    b.run(500)
+    x0 = b.state()["x"]
+    b.set_active([True, False, True])
+    b.run(1000)
+    x1 = b.state()["x"]
+    sel = b.scene.replica == 1
+    ok = np.array_equal(x0[sel], x1[sel]) and not np.array_equal(x0[~sel], x1[~sel])
+    good &= ok
+    report("frozen replica stays put (lane, 3 replicas in one block)", ok, "replica 1 frozen")
+    return good
+
+
 def main() -> int:
     p = argparse.ArgumentParser()
     p.add_argument("--device", default="cuda")
+    p.add_argument("--lane-only", action="store_true", help="only the lane-kernel checks")
     dev = p.parse_args().device
     ok = True
 
@@ -26,6 +82,10 @@ def main() -> int:
         print(f"{'PASS' if good else 'FAIL'}  {name}: {detail}", flush=True)
 
     mat = M.TABLE_6_1
+    if not lane_checks(dev, report):
+        return 1
+    if "--lane-only" in sys.argv:
+        return 0
     for integ in ("ab2", "gear3", "verlet"):
         for prec in ("float64", "float32"):
             sc = S.binary_collision(v_rel=1.0, gap=0.0123)

@@ -156,3 +156,74 @@ def test_automatic_path_choice(table61):
     assert Simulation.FUSED_MAX_N["cpu"] < 100
     with pytest.raises(ParameterError, match="path = 'warp' is invalid"):
         Simulation(S.binary_collision(v_rel=1.0), table61, path="warp")
+
+
+# ------------------------------------------------------------------ the lane-per-disk kernel
+def _lane_pair(sc, mat, steps, **kw):
+    """The same run on the loop kernel and on the lane kernel (on the CPU: one step per launch)."""
+    return [_run(sc, mat, steps, path="fused", fused=fz, **kw) for fz in ("loop", "lane")]
+
+
+def _assert_same(a, b):
+    for key in ("x", "v", "omega"):
+        assert np.array_equal(a.state()[key], b.state()[key]), key
+    oa, ob = a.observables(), b.observables()
+    for f in ("steps_pp", "steps_floor", "steps_multi", "begun_pp", "begun_floor", "energy_sum"):
+        assert np.array_equal(getattr(oa, f), getattr(ob, f)), f
+    assert a.n_builds == b.n_builds
+
+
+@pytest.mark.parametrize("integrator", INTEGRATORS)
+def test_lane_kernel_equals_loop_kernel(table61, integrator):
+    """The lane kernel (registers, double-buffered published state, one barrier per step) does the
+    loop kernel's arithmetic in the same order: with replicas of unequal size packed into blocks
+    and a thin skin (many in-kernel rebuilds), equal to the last bit. On the CPU it runs one step
+    per launch; the barrier logic itself is checked on CUDA by scripts/gpu_check.py."""
+    sc = S.Scene.stack([S.slope(nn, 0.45, floor="bumpy", n_s=20, seed=s) for s, nn in enumerate((20, 12, 25, 20))])
+    loop, lane = _lane_pair(sc, table61, 6000, integrator=integrator, skin=0.05)
+    assert lane.fused_kernel == "lane" and lane.n_blocks == 3  # 20 + 12 | 25 | 20 in blocks of 32
+    assert loop.n_builds > 20
+    _assert_same(loop, lane)
+
+
+@pytest.mark.parametrize("floor", ["flat", "none"])
+def test_lane_kernel_without_friction_or_bumps(floor):
+    """Frictionless disks (no tangential history, no spin) on a flat floor or in a periodic box."""
+    mat = M.from_restitution(0.7, -1.0, 5e4, 0.0)
+    if floor == "flat":
+        sc = S.slope(30, 0.3, floor="flat", L=30.06, seed=4)
+    else:
+        sc = S.Scene(L=10.0, Ly=10.0, x=np.random.default_rng(1).uniform(0.5, 9.5, (30, 2)), v=np.zeros((30, 2)),
+                     omega=np.zeros(30), diameter=np.full(30, 0.5), gravity=[[0.0, -1.0]])
+    loop, lane = _lane_pair(sc, mat, 4000, integrator="gear3", skin=0.1)
+    assert lane.physics["spin"] is False
+    _assert_same(loop, lane)
+
+
+def test_lane_kernel_freezes_and_resumes_across_kernels(table61):
+    """Frozen replicas keep the barriers but do no work; a loop-kernel checkpoint resumes on the
+    lane kernel bit for bit (they share the rebuild requests)."""
+    scenes = [S.slope(20, 0.45, floor="bumpy", n_s=20, seed=sd) for sd in (0, 1, 2)]
+    sc = S.Scene.stack(scenes)
+    kw = dict(integrator="gear3", dt=1e-4, path="fused", skin=0.05)
+    ref = Simulation(sc, table61, fused="loop", **kw)
+    ref.run(1000)
+    ref.set_active([True, False, True])
+    ref.run(2000)
+    first = Simulation(sc, table61, fused="loop", **kw)
+    first.run(1000)
+    second = Simulation(sc, table61, fused="lane", fused_block=64, **kw)
+    second.restore(first.checkpoint())
+    second.set_active([True, False, True])
+    second.run(2000)
+    assert second.n_blocks == 1  # three replicas of 20 in one block of 64
+    _assert_same(ref, second)
+
+
+def test_lane_kernel_parameters(table61):
+    sc = S.slope(20, 0.45, floor="bumpy", n_s=20, seed=0)
+    with pytest.raises(ParameterError, match="fused = 'tile' is invalid"):
+        Simulation(sc, table61, path="fused", fused="tile")
+    with pytest.raises(ParameterError, match="fused_block = 16 is invalid"):
+        Simulation(sc, table61, path="fused", fused="lane", fused_block=16)
+    assert Simulation(sc, table61, path="fused").fused_kernel == "loop"  # the CPU's choice

@@ -3,6 +3,7 @@
     python -m warpgran.bench [--scene NAME ...] [--device cpu|cuda] [--steps K]
                              [--precision float64|float32] [--integrator gear3] [--json FILE]
                              [--path auto|graph|fused ...] [--block B]
+                             [--fused auto|lane|loop ...] [--fused-block 32 64 ...]
                              [--lammps] [--lammps-np 1 2] [--cold]
                              [--event-driven [--ed-kn 1.6e6 1e8]]
 
@@ -69,7 +70,7 @@ def peak_memory_mb(device) -> float:
 
 
 def run_warpgran(name, device, precision, integrator, steps, warmup, n=None, seed=0, path="auto",
-                 block=100, mu=None, tangential=None) -> dict:
+                 block=100, mu=None, tangential=None, fused="auto", fused_block=None) -> dict:
     import warp as wp
 
     from .engine import Simulation
@@ -83,7 +84,8 @@ def run_warpgran(name, device, precision, integrator, steps, warmup, n=None, see
     # speed only: float32 on long boxes is allowed here although its positions cannot resolve a
     # step there (the engine refuses it for real runs, see docs/performance.md)
     sim = Simulation(sc, mat, integrator=integrator, dt=1e-4, device=device, precision=precision,
-                     allow_coarse_float32=True, path=path, block=block, tangential=tangential)
+                     allow_coarse_float32=True, path=path, block=block, tangential=tangential, fused=fused,
+                     fused_block=fused_block)
     setup_s = time.perf_counter() - t0
     t0 = time.perf_counter()
     sim.run(warmup)
@@ -101,7 +103,8 @@ def run_warpgran(name, device, precision, integrator, steps, warmup, n=None, see
         "device": str(sim.device) + (f" ({sim.device.name})" if sim.device.is_cuda else f" ({platform.processor() or platform.machine()})"),
         "precision": precision,
         "integrator": integrator,
-        "path": sim.path,
+        "path": sim.path + (f":{sim.fused_kernel}" if sim.fused_kernel else ""),
+        "fused_block": getattr(sim, "fused_block", None) if sim.fused_kernel == "lane" else None,
         "tangential": sim.tangential,
         "mu": float(mat.mu),
         "block": sim.block,
@@ -165,7 +168,7 @@ def cold_compile_seconds(device: str, precision: str, integrator: str) -> float:
 
 
 def print_table(rows: list[dict]) -> None:
-    cols = [("engine", 18), ("scene", 12), ("device", 26), ("precision", 9), ("path", 6), ("tangential", 10), ("n_flowing", 9),
+    cols = [("engine", 18), ("scene", 12), ("device", 26), ("precision", 9), ("path", 10), ("tangential", 10), ("n_flowing", 9),
             ("steps_per_s", 12), ("particle_steps_per_s", 20), ("peak_mem_mb", 11)]
     print("  ".join(f"{c:>{w}}" for c, w in cols))
     for r in rows:
@@ -189,6 +192,10 @@ def main(argv=None) -> int:
     p.add_argument("--path", nargs="+", default=["auto"], choices=("auto", "graph", "fused"),
                    help="engine path(s): several give a side-by-side comparison in one run")
     p.add_argument("--block", type=int, default=100, help="steps per graph replay / fused launch")
+    p.add_argument("--fused", nargs="+", default=["auto"], choices=("auto", "lane", "loop"),
+                   help="fused kernel(s) for path fused: lane (one thread per disk, CUDA) or loop")
+    p.add_argument("--fused-block", type=int, nargs="+", default=[None],
+                   help="threads per block of the lane kernel (several: side by side)")
     p.add_argument("--mu", type=float, default=None, help="friction coefficient (default Table 6.1's 0.5)")
     p.add_argument("--tangential", nargs="+", default=["auto"], choices=("auto", "on"),
                    help="auto: as the material decides (off for mu = 0); on: force the general build. "
@@ -206,12 +213,18 @@ def main(argv=None) -> int:
 
     rows = []
     for name in a.scene:
-        for path, tang in [(p_, t_) for p_ in a.path for t_ in a.tangential]:
+        combos = [(p_, t_, f_, b_) for p_ in a.path for t_ in a.tangential
+                  for f_ in (a.fused if p_ != "graph" else ["auto"])
+                  for b_ in (a.fused_block if p_ != "graph" and f_ != "loop" else [None])]
+        for path, tang, fz, fb in combos:
             r = run_warpgran(name, a.device, a.precision, a.integrator, a.steps, a.warmup, n=a.n, path=path,
-                             block=a.block, mu=a.mu, tangential=None if tang == "auto" else True)
+                             block=a.block, mu=a.mu, tangential=None if tang == "auto" else True, fused=fz,
+                             fused_block=fb)
             rows.append(r)
-            print(f"# {name}: {r['particle_steps_per_s']:.3g} particle-steps/s on {r['device']} ({r['path']} path, "
-                  f"{r['rebuilds_per_1000_steps']:.3g} rebuilds per 1000 steps)", flush=True)
+            blk = f", block {r['fused_block']}" if r.get("fused_block") else ""
+            print(f"# {name}: {r['particle_steps_per_s']:.3g} particle-steps/s, {r['steps_per_s']:.3g} steps/s on "
+                  f"{r['device']} ({r['path']} path{blk}, {r['rebuilds_per_1000_steps']:.3g} rebuilds per 1000 steps)",
+                  flush=True)
         if a.lammps and name in ("long_slope", "collisional"):
             for nproc in a.lammps_np:
                 lr = run_lammps_scene(name, a.steps, a.warmup, nproc)

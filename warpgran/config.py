@@ -95,6 +95,10 @@ class RunConf:
     # engine path: auto (fused per-system kernel for small replicas, else the per-disk graph),
     # graph or fused; see docs/design.md
     path: str = "auto"
+    # fused kernel (path fused): auto (lane on CUDA, loop on the CPU), lane or loop; and the lane
+    # kernel's threads per block (null: the smallest multiple of 32 holding the largest replica)
+    fused: str = "auto"
+    fused_block: Optional[int] = None
     # stop before t_end: "none", or "phase_decided" (every replica accelerated, E > e_accelerated,
     # or stopped, E < e_stopped; section 6.2's rule, so the outcome is certain)
     stop_when: str = "none"
@@ -308,6 +312,8 @@ def build(cfg):
         raise ParameterError(f"output.snapshot_every = {out.snapshot_every} is invalid: allowed range is >= 0")
     if str(run.get("path", "auto")) not in ("auto", "graph", "fused"):
         raise ParameterError(f"run.path = {run.path!r} is invalid: allowed auto, graph, fused")
+    if str(run.get("fused", "auto")) not in ("auto", "lane", "loop"):
+        raise ParameterError(f"run.fused = {run.fused!r} is invalid: allowed auto, lane, loop")
     if run.stop_when not in ("none", "phase_decided"):
         raise ParameterError(f"run.stop_when = {run.stop_when!r} is invalid: allowed none, phase_decided")
     if out.progress not in ("auto", "bar", "log", "none"):
@@ -325,6 +331,8 @@ def build(cfg):
         skin=float(integ.skin), block=int(run.block), force_dt=bool(run.force_dt),
         allow_coarse_float32=bool(run.get("allow_coarse_float32", False)),
         path=str(run.get("path", "auto")), tangential=integ.get("tangential"),
+        fused=str(run.get("fused", "auto")),
+        fused_block=None if run.get("fused_block") is None else int(run.fused_block),
     )
     return scene, mat, kwargs
 

@@ -93,6 +93,14 @@ class Simulation:
             "fused" (one kernel per block of steps, one thread block per replica: small systems,
             see :func:`warpgran.kernels.get_fused`) or "auto" (fused when every replica has at most
             :attr:`FUSED_MAX_N` disks on this device, else graph: 64 on the CPU, 512 on CUDA).
+        fused: which fused kernel: "lane" (one thread per disk, its state in registers, one
+            barrier per step: :func:`warpgran.kernels.get_fused_lanes`; CUDA, replicas of at most
+            1024 disks), "loop" (lanes loop over their disks, two barriers per step:
+            :func:`warpgran.kernels.get_fused`; the CPU's) or "auto" (lane on CUDA, loop on the
+            CPU). Both give the same trajectory to the last bit. On the CPU "lane" runs one step
+            per launch (a serial launch cannot keep a block in step): for tests.
+        fused_block: threads per block of the lane kernel (a multiple of 32, at least the largest
+            replica; whole replicas are packed into blocks); None: the smallest such.
     """
 
     def __init__(
@@ -113,6 +121,8 @@ class Simulation:
         use_graph: bool = True,
         allow_coarse_float32: bool = False,
         path: str = "auto",
+        fused: str = "auto",
+        fused_block: int | None = None,
     ):
         self.scene = scene
         mats = list(material) if isinstance(material, (list, tuple)) else [material] * scene.n_replicas
@@ -170,8 +180,10 @@ class Simulation:
         self._np_real = np.float64 if precision == "float64" else np.float32
         self._contact_capacity_arg = contact_capacity
         self._allocate()
-        self.path = self._choose_path(path)
+        self.path = self._choose_path(path, fused, fused_block)
         self.physics["path"] = self.path
+        if self.fused_kernel is not None:
+            self.physics["fused_kernel"] = self.fused_kernel
         self._graph = None
         self._graph_steps = 0
         self.wall_time = 0.0
@@ -188,29 +200,70 @@ class Simulation:
 
     PATHS = ("auto", "graph", "fused")
 
-    def _choose_path(self, path: str) -> str:
+    FUSED_KERNELS = ("auto", "lane", "loop")
+    #: the lane kernel's largest thread block (CUDA's limit)
+    LANE_MAX_BLOCK = 1024
+
+    def _choose_path(self, path: str, fused: str = "auto", fused_block: int | None = None) -> str:
         if path not in self.PATHS:
             raise ParameterError(f"path = {path!r} is invalid: allowed values are {self.PATHS}")
+        if fused not in self.FUSED_KERNELS:
+            raise ParameterError(f"fused = {fused!r} is invalid: allowed values are {self.FUSED_KERNELS}")
         rep = self.scene.replica
         contiguous = bool(np.all(np.diff(rep) >= 0))
         counts = self.scene.counts()
+        n_max = int(counts.max())
         kind = "cuda" if self.device.is_cuda else "cpu"
         if path == "auto":
-            path = "fused" if contiguous and int(counts.max()) <= self.FUSED_MAX_N[kind] else "graph"
+            path = "fused" if contiguous and n_max <= self.FUSED_MAX_N[kind] else "graph"
+        self.fused_kernel = None
         if path == "fused":
             if not contiguous:
                 raise ParameterError("path = 'fused' is invalid for this scene: its replicas' disks are not contiguous")
             starts = np.concatenate([[0], np.cumsum(counts)]).astype(np.int32)
             self.rep_start = self._arr(starts, wp.int32)
             self.rep_active = wp.ones(self.scene.n_replicas, dtype=wp.int32, device=self.device)
-            self.rep_flag = wp.full(self.scene.n_replicas, -1, dtype=wp.int64, device=self.device)
-            if self.device.is_cuda:
-                self.fused_lanes = int(min(self.FUSED_MAX_B, 32 * math.ceil(int(counts.max()) / 32)))
+            # a rebuild request per replica, in two slots by the parity of the step it is due at
+            self.rep_flag = wp.full(2 * self.scene.n_replicas, -1, dtype=wp.int64, device=self.device)
+            if fused == "auto":
+                fused = "lane" if self.device.is_cuda and n_max <= self.LANE_MAX_BLOCK else "loop"
+            if fused == "lane":
+                if fused_block is None:
+                    fused_block = 32 * math.ceil(n_max / 32)
+                if not (fused_block % 32 == 0 and n_max <= fused_block <= self.LANE_MAX_BLOCK):
+                    raise ParameterError(
+                        f"fused_block = {fused_block} is invalid: allowed a multiple of 32 from the largest replica "
+                        f"({n_max} disks) to {self.LANE_MAX_BLOCK}"
+                    )
+                self._pack_blocks(counts, int(fused_block))
+                n = self.n
+                self.pub_x = wp.zeros(2 * n, dtype=self.k.vec2, device=self.device)
+                self.pub_v = wp.zeros(2 * n, dtype=self.k.vec2, device=self.device)
+                self.pub_w = wp.zeros(2 * n, dtype=self.k.real, device=self.device)
+                self.kl = K.get_fused_lanes(self.precision, self.tangential, self.scene.floor.kind, self.sliding,
+                                            self.integrator, int(fused_block))
+            elif self.device.is_cuda:
+                self.fused_lanes = int(min(self.FUSED_MAX_B, 32 * math.ceil(n_max / 32)))
             else:
                 self.fused_lanes = 1
+            self.fused_kernel = fused
             self.kf = K.get_fused(self.precision, self.tangential, self.scene.floor.kind, self.sliding,
                                   self.integrator)
         return path
+
+    def _pack_blocks(self, counts: np.ndarray, block: int) -> None:
+        """Pack whole consecutive replicas into thread blocks of at most ``block`` disks (greedy)."""
+        starts = [0]
+        filled = 0
+        for c in counts.tolist():
+            if filled + c > block:
+                starts.append(starts[-1] + filled)
+                filled = 0
+            filled += c
+        starts.append(starts[-1] + filled)
+        self.blk_start = self._arr(np.asarray(starts, dtype=np.int32), wp.int32)
+        self.n_blocks = len(starts) - 1
+        self.fused_block = block
 
     def set_active(self, active) -> None:
         """Freeze (False) or run (True) each replica from the next block on (fused path only):
@@ -384,6 +437,13 @@ class Simulation:
 
     def _launch_fused(self, count: int):
         """``count`` steps as one launch of the fused per-system kernel (+ the step counter)."""
+        if self.fused_kernel == "lane":
+            if self.device.is_cuda:
+                self._launch_lanes(count)
+            else:
+                for _ in range(count):  # a serial launch is exact one step at a time
+                    self._launch_lanes(1)
+            return
         R, B = self.k.real, self.fused_lanes
         lead = R(1.0 if self.integrator == "verlet" else 0.5)
         b = self.b if self.integrator == "gear3" else self.a
@@ -401,7 +461,39 @@ class Simulation:
                 self.obs_fl_begun, self.obs_energy, self.errors,
             ],
         )
-        self._launch(self.kf.finish, 1, [count, self.step_counter, self.rebuild_flag])
+        # the same block_dim as the steps kernel: one compiled variant of the module
+        wp.launch(self.kf.finish, 1, inputs=[count, self.step_counter, self.rebuild_flag], block_dim=B,
+                  device=self.device)
+
+    def _launch_lanes(self, count: int):
+        """``count`` steps of the lane kernel: its prologue, the steps, the step counter."""
+        R = self.k.real
+        lead = R(1.0 if self.integrator == "verlet" else 0.5)
+        b = self.b if self.integrator == "gear3" else self.a
+        b3 = self.beta3 if self.integrator == "gear3" else self.alpha
+        wp.launch(
+            self.kl.prologue, self.n, block_dim=self.fused_block, device=self.device,
+            inputs=[self.rep_active, self.replica, self.rep_flag, R(0.5 * self.skin), R(self.L), R(self.Ly),
+                    R(self.dt),
+                    self.x, self.v, self.w, self.a, self.alpha, b, b3, self.step_counter, self.x_ref,
+                    self.pub_x, self.pub_v, self.pub_w],
+        )
+        wp.launch(
+            self.kl.steps, dim=self.n_blocks * self.fused_block, block_dim=self.fused_block, device=self.device,
+            inputs=[
+                count, self.blk_start, self.rep_start, self.rep_active, self.rep_flag, self.rebuild_flag,
+                self._n_builds, R(self.skin), self.radius, self.mass, self.inertia, self.inv_mass, self.inv_inertia,
+                self.replica, self.rep_g, self.rep_kn, self.rep_etan, self.rep_kt, self.rep_etat, self.rep_mu,
+                R(self.L), R(self.Ly), self.floor_n, R(self.floor_spacing), R(self.floor_radius), R(self.floor_mass),
+                R(self.dt), lead, self.K, self.x, self.v, self.w, self.a, self.alpha, b, b3, self.step_counter,
+                self.nbr, self.nbr_count, self.max_nbr, self.x_ref, self.c_partner, self.c_ut, self.c_count,
+                self.pub_x, self.pub_v, self.pub_w,
+                self.f, self.tau, self.obs_pp_steps, self.obs_fl_steps, self.obs_multi_steps, self.obs_pp_begun,
+                self.obs_fl_begun, self.obs_energy, self.errors,
+            ],
+        )
+        wp.launch(self.kl.finish, 1, inputs=[count, self.step_counter, self.rebuild_flag], block_dim=self.fused_block,
+                  device=self.device)
 
     def _launch_steps(self, count: int):
         """Launch ``count`` steps. Between two force evaluations, the Gear corrector of one step
@@ -631,7 +723,8 @@ class Simulation:
         return json.dumps(
             {"n": self.n, "K": self.K, "max_nbr": self.max_nbr, "cells": int(self.cell_count.shape[0]),
              "cell_cap": self.cell_cap, "dt": self.dt,
-             "physics": {k: v for k, v in self.physics.items() if k != "path"}}, sort_keys=True
+             "physics": {k: v for k, v in self.physics.items() if k not in ("path", "fused_kernel")}},
+            sort_keys=True
         )
 
     def restore(self, data: dict[str, np.ndarray]) -> None:

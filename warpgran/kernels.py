@@ -348,18 +348,21 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
         return n_new
 
     @func
-    def disk_forces(
+    def contact_sum(
         i: int,
         par: int,
-        # Model:
+        xi: vec2,
+        vi: vec2,
+        wi: real,
+        ri: real,
+        mi: real,
+        k_n: real,
+        eta_n: real,
+        k_t: real,
+        eta_t: real,
+        mu: real,
         radius: wp.array(dtype=real),
         mass: wp.array(dtype=real),
-        replica: wp.array(dtype=wp.int32),
-        rep_kn: wp.array(dtype=real),
-        rep_etan: wp.array(dtype=real),
-        rep_kt: wp.array(dtype=real),
-        rep_etat: wp.array(dtype=real),
-        rep_mu: wp.array(dtype=real),
         L: real,
         Ly: real,
         floor_n: int,
@@ -368,47 +371,30 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
         floor_mass: real,
         dt: real,
         lead: real,
-        commit: int,
         K: int,
-        # State in:
+        # the partners' (x, v, omega), at x[base + j]:
         x: wp.array(dtype=vec2),
         v: wp.array(dtype=vec2),
         w: wp.array(dtype=real),
+        base: int,
         nbr: wp.array(dtype=wp.int32),
         nbr_count: wp.array(dtype=wp.int32),
         max_nbr: int,
-        # contacts (both buffers), in and out:
         c_partner: wp.array(dtype=wp.int32),
         c_ut: wp.array(dtype=real),
         c_count: wp.array(dtype=wp.int32),
-        # outputs:
-        f: wp.array(dtype=vec2),
-        tau: wp.array(dtype=real),
-        obs_pp_steps: wp.array(dtype=wp.int64),
-        obs_fl_steps: wp.array(dtype=wp.int64),
-        obs_multi_steps: wp.array(dtype=wp.int64),
-        obs_pp_begun: wp.array(dtype=wp.int64),
-        obs_fl_begun: wp.array(dtype=wp.int64),
         errors: wp.array(dtype=wp.int32),
     ):
-        """Gather the contact forces and torques on disk i (eqs. 3.1-3.7) and carry u_t from the
-        slots of buffer ``par`` (the step's parity) into the other. Shared by the per-disk
-        kernel and the fused per-system kernels, so both evaluate the same arithmetic."""
-        n_all = x.shape[0]
+        """Sum the contact forces and torques on disk i (eqs. 3.1-3.7), given its own state
+        (xi, vi, wi) and reading the partners' at ``base + j``, and carry u_t from the slots of
+        buffer ``par`` (the step's parity) into the other. Returns (F_i, tau_i, new slot count,
+        disk contacts, floor contacts, disk contacts begun, floor contacts begun). The one body
+        of every force evaluation (per-disk kernel, both fused kernels): they do the same
+        arithmetic in the same order."""
+        n_all = radius.shape[0]
         old = (par * n_all + i) * K
         new = ((1 - par) * n_all + i) * K
         n_old = c_count[par * n_all + i]
-        xi = x[i]
-        vi = v[i]
-        ri = radius[i]
-        mi = mass[i]
-        wi = w[i]
-        rep = replica[i]
-        k_n = rep_kn[rep]
-        eta_n = rep_etan[rep]
-        k_t = rep_kt[rep]
-        eta_t = rep_etat[rep]
-        mu = rep_mu[rep]
         fi = vec2(ZERO, ZERO)
         ti = real(0.0)
         n_new = int(0)
@@ -418,7 +404,7 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
         began_fl = int(0)
         for q in range(nbr_count[i]):
             j = nbr[i * max_nbr + q]
-            d = min_image(xi - x[j], L, Ly)
+            d = min_image(xi - x[base + j], L, Ly)
             rj = radius[j]
             rs = ri + rj
             d2 = wp.dot(d, d)
@@ -436,7 +422,7 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
                 ai = ri - real(0.5) * delta
                 aj = rj - real(0.5) * delta
                 fc, ft, ut_new = contact_law(
-                    nrm, delta, vi - v[j], ai * wi + aj * w[j], m2,
+                    nrm, delta, vi - v[base + j], ai * wi + aj * w[base + j], m2,
                     k_n, eta_n, k_t, eta_t, mu, ut, dt, lead,
                 )
                 fi = fi + fc
@@ -492,6 +478,61 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
                         if found == 0:
                             began_fl += 1
 
+        return fi, ti, n_new, n_pp, n_fl, began_pp, began_fl
+
+    @func
+    def disk_forces(
+        i: int,
+        par: int,
+        # Model:
+        radius: wp.array(dtype=real),
+        mass: wp.array(dtype=real),
+        replica: wp.array(dtype=wp.int32),
+        rep_kn: wp.array(dtype=real),
+        rep_etan: wp.array(dtype=real),
+        rep_kt: wp.array(dtype=real),
+        rep_etat: wp.array(dtype=real),
+        rep_mu: wp.array(dtype=real),
+        L: real,
+        Ly: real,
+        floor_n: int,
+        floor_spacing: real,
+        floor_radius: real,
+        floor_mass: real,
+        dt: real,
+        lead: real,
+        commit: int,
+        K: int,
+        # State in:
+        x: wp.array(dtype=vec2),
+        v: wp.array(dtype=vec2),
+        w: wp.array(dtype=real),
+        nbr: wp.array(dtype=wp.int32),
+        nbr_count: wp.array(dtype=wp.int32),
+        max_nbr: int,
+        # contacts (both buffers), in and out:
+        c_partner: wp.array(dtype=wp.int32),
+        c_ut: wp.array(dtype=real),
+        c_count: wp.array(dtype=wp.int32),
+        # outputs:
+        f: wp.array(dtype=vec2),
+        tau: wp.array(dtype=real),
+        obs_pp_steps: wp.array(dtype=wp.int64),
+        obs_fl_steps: wp.array(dtype=wp.int64),
+        obs_multi_steps: wp.array(dtype=wp.int64),
+        obs_pp_begun: wp.array(dtype=wp.int64),
+        obs_fl_begun: wp.array(dtype=wp.int64),
+        errors: wp.array(dtype=wp.int32),
+    ):
+        """Forces and torques on disk i into f, tau; on ``commit`` the new slot count and the
+        stiffness-limit counters too (the per-disk kernel and the loop-fused kernel)."""
+        rep = replica[i]
+        fi, ti, n_new, n_pp, n_fl, began_pp, began_fl = contact_sum(
+            i, par, x[i], v[i], w[i], radius[i], mass[i], rep_kn[rep], rep_etan[rep], rep_kt[rep], rep_etat[rep],
+            rep_mu[rep], radius, mass, L, Ly, floor_n, floor_spacing, floor_radius, floor_mass, dt, lead, K,
+            x, v, w, 0, nbr, nbr_count, max_nbr, c_partner, c_ut, c_count, errors,
+        )
+        n_all = x.shape[0]
         f[i] = fi
         tau[i] = ti
         if commit != 0:
@@ -993,7 +1034,7 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
         kinetic_energy=kinetic_energy,
         contact_probe=contact_probe,
         funcs=dict(
-            min_image=min_image, wrap_position=wrap_position, disk_forces=disk_forces, accel=accel, energy=energy,
+            min_image=min_image, wrap_position=wrap_position, disk_forces=disk_forces, contact_sum=contact_sum, accel=accel, energy=energy,
             gear_predicted=gear_predicted, gear_corrected=gear_corrected, verlet_half_kick=verlet_half_kick,
             ab2_updated=ab2_updated,
         ),
@@ -1012,8 +1053,10 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
 # inside the kernel, by all-pairs search within the replica (O(N^2 / B) per rebuild: meant for
 # systems of up to a few hundred disks per block, rebuilt every ~1e2 steps), when one of its
 # disks moved more than skin/2. The request is the step number at which the rebuild is due,
-# stored per replica (int64, monotonic), so it needs no reset and no extra barrier; a value
-# left from an earlier launch can only ask for a step that has passed.
+# stored per replica in one of two slots by the due step's parity (int64, monotonic), so it
+# needs no reset and no extra barrier; a value left from an earlier launch can only ask for a
+# step that has passed. (Two slots let the lane kernel below, with one barrier per step, write
+# the next step's request while slower lanes still read this step's.)
 # On the CPU a launch is serial, so B = 1 (one lane does a whole replica, no barriers needed).
 # The replica's disks must be contiguous (Scene.stack lays them out so).
 # ---------------------------------------------------------------------------------------------
@@ -1070,7 +1113,7 @@ def get_fused(precision: str, tangential: bool, floor: str, sliding: str, integr
                         rep_flag: wp.array(dtype=wp.int64), rep: int, due: wp.int64):
         d = min_image(p - p_ref, L, Ly)
         if wp.dot(d, d) > half_skin * half_skin:
-            rep_flag[rep] = due
+            rep_flag[2 * rep + int(due % wp.int64(2))] = due
 
     @func
     def rebuild_disk(i: int, lo: int, hi: int, x: wp.array(dtype=vec2), radius: wp.array(dtype=real),
@@ -1197,7 +1240,7 @@ def get_fused(precision: str, tangential: bool, floor: str, sliding: str, integr
                     block_sync()
             # every lane reads the request after the barrier that ended the last position writes,
             # and the next write comes after the force barrier below: all lanes agree
-            if rep_flag[rep] == gstep or (s == 0 and pending != 0):
+            if rep_flag[2 * rep + par] == gstep or (s == 0 and pending != 0):
                 for i in range(lo + lane, hi, B):
                     rebuild_disk(i, lo, hi, x, radius, L, Ly, skin, max_nbr, nbr, nbr_count, x_ref, errors)
                 if lane == 0:
@@ -1281,3 +1324,375 @@ def get_fused(precision: str, tangential: bool, floor: str, sliding: str, integr
         global_flag[0] = 0
 
     return FusedSet(steps=fused_steps, finish=fused_finish)
+
+
+# ---------------------------------------------------------------------------------------------
+# Lane-per-disk fused kernels (CUDA): one thread per disk, its state in registers for a whole
+# block of steps. A thread block holds whole replicas (several small ones, packed by the host:
+# ``blk_start`` lists each block's first disk); lane l of block b owns disk blk_start[b] + l.
+# What a partner needs (x, v, omega at the force evaluation) is published to a double buffer
+# ``pub_*`` indexed by the step's parity: step s reads buffer s % 2 and writes s + 1's into the
+# other, so one barrier per step suffices (the loop-fused kernel above needs two). The step's
+# force sum, the integrator and the rebuild test all run on registers; per step a lane touches
+# global memory only for its partners' published state and its own list and contact slots.
+# A prologue kernel (one thread per disk) does the first predictor / half kick of a launch and
+# publishes it, so the steps kernel starts from a complete buffer.
+# On the CPU (serial launch) the steps kernel is exact only one step per launch: the engine
+# uses it there for tests only (``Simulation(fused="lane")`` launches it step by step).
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclasses.dataclass(frozen=True)
+class LaneSet:
+    prologue: object  # dim = n disks: first predictor / half kick, publish, rebuild request
+    steps: object  # dim = n_blocks * block, block_dim = block
+    finish: object
+    block: int
+    module: str  # every launch of it uses block_dim = block: one compiled variant
+
+
+@functools.cache
+def get_fused_lanes(precision: str, tangential: bool, floor: str, sliding: str, integrator: str,
+                    block: int) -> LaneSet:
+    """The lane-per-disk fused kernels of one physics configuration, integrator and thread-block
+    size (``launch_bounds`` = block, so the compiler keeps each lane's registers within it).
+
+    Same wp.funcs, same order of operations and the same all-pairs list rebuild as
+    :func:`get_fused`: the two fused kernels give the same trajectory to the last bit."""
+    if block < 1 or block > 1024:
+        raise ValueError(f"block = {block}: allowed 1 ... 1024")
+    ks = get_kernels(precision, tangential, floor, sliding)
+    real, vec2 = ks.real, ks.vec2
+    F = ks.funcs
+    min_image, wrap_position, contact_sum = F["min_image"], F["wrap_position"], F["contact_sum"]
+    accel, energy = F["accel"], F["energy"]
+    gear_predicted, gear_corrected, verlet_half_kick = F["gear_predicted"], F["gear_corrected"], F["verlet_half_kick"]
+    ab2_updated = F["ab2_updated"]
+    GEAR = integrator == "gear3"
+    SPIN = bool(tangential)
+    AB2 = integrator == "ab2"
+    VERLET = integrator == "verlet"
+    BLOCK = int(block)
+    ERR_NBR = ERR_NEIGHBOR_OVERFLOW
+    tag = f"{precision}_{'t' if tangential else 'n'}_{floor}_{sliding}_{integrator}_b{BLOCK}"
+    mod = f"warpgran_lanes_{tag}"
+    kernel = functools.partial(wp.kernel, module=mod, enable_backward=False)
+    func = functools.partial(wp.func, module=mod)
+
+    @func
+    def request(p: vec2, p_ref: vec2, L: real, Ly: real, half_skin: real,
+                rep_flag: wp.array(dtype=wp.int64), rep: int, due: wp.int64):
+        d = min_image(p - p_ref, L, Ly)
+        if wp.dot(d, d) > half_skin * half_skin:
+            rep_flag[2 * rep + int(due % wp.int64(2))] = due
+
+    @func
+    def rebuild_lane(i: int, p: vec2, ri: real, lo: int, hi: int, pub_x: wp.array(dtype=vec2), base: int,
+                     radius: wp.array(dtype=real), L: real, Ly: real, skin: real, max_nbr: int,
+                     nbr: wp.array(dtype=wp.int32), nbr_count: wp.array(dtype=wp.int32),
+                     errors: wp.array(dtype=wp.int32)):
+        """Verlet list of disk i (at p) from its replica's published positions (all pairs, in
+        the order of the loop-fused kernel's rebuild_disk)."""
+        count = int(0)
+        for j in range(lo, hi):
+            if j != i:
+                d = min_image(p - pub_x[base + j], L, Ly)
+                rl = ri + radius[j] + skin
+                if wp.dot(d, d) < rl * rl:
+                    if count < max_nbr:
+                        nbr[i * max_nbr + count] = j
+                    count += 1
+        if count > max_nbr:
+            wp.atomic_add(errors, ERR_NBR, 1)
+            errors[N_ERRORS + ERR_NBR] = i
+            count = max_nbr
+        nbr_count[i] = count
+
+    @kernel
+    def lane_prologue(
+        active: wp.array(dtype=wp.int32),
+        replica: wp.array(dtype=wp.int32),
+        rep_flag: wp.array(dtype=wp.int64),
+        half_skin: real,
+        L: real,
+        Ly: real,
+        dt: real,
+        x: wp.array(dtype=vec2),
+        v: wp.array(dtype=vec2),
+        w: wp.array(dtype=real),
+        a: wp.array(dtype=vec2),
+        alpha: wp.array(dtype=real),
+        b: wp.array(dtype=vec2),
+        beta3: wp.array(dtype=real),
+        step: wp.array(dtype=wp.int64),
+        x_ref: wp.array(dtype=vec2),
+        pub_x: wp.array(dtype=vec2),
+        pub_v: wp.array(dtype=vec2),
+        pub_w: wp.array(dtype=real),
+    ):
+        """First predictor (Gear) or half kick and drift (Verlet) of a launch, as the loop-fused
+        kernel's s == 0 branch; publishes the result for the first force evaluation."""
+        i = wp.tid()
+        rep = replica[i]
+        if active[rep] == 0:
+            return
+        n = x.shape[0]
+        gstep = step[0]
+        base = int(gstep % wp.int64(2)) * n
+        half = half_skin
+        if wp.static(GEAR):
+            xp, vp, ap, wpr, alp = gear_predicted(x[i], v[i], a[i], b[i], w[i], alpha[i], beta3[i], dt, L, Ly)
+            x[i] = xp
+            request(xp, x_ref[i], L, Ly, half, rep_flag, rep, gstep)
+            v[i] = vp
+            a[i] = ap
+            if wp.static(SPIN):
+                w[i] = wpr
+            if wp.static(SPIN):
+                alpha[i] = alp
+        if wp.static(VERLET):
+            vh, wh = verlet_half_kick(v[i], w[i], a[i], alpha[i], dt)
+            v[i] = vh
+            if wp.static(SPIN):
+                w[i] = wh
+            xn = wrap_position(x[i] + dt * vh, L, Ly)
+            x[i] = xn
+            request(xn, x_ref[i], L, Ly, half, rep_flag, rep, gstep)
+        pub_x[base + i] = x[i]
+        pub_v[base + i] = v[i]
+        pub_w[base + i] = w[i]
+
+    @kernel(launch_bounds=BLOCK)
+    def lane_steps(
+        nsteps: int,
+        blk_start: wp.array(dtype=wp.int32),
+        rep_start: wp.array(dtype=wp.int32),
+        active: wp.array(dtype=wp.int32),
+        rep_flag: wp.array(dtype=wp.int64),
+        global_flag: wp.array(dtype=wp.int32),
+        n_builds: wp.array(dtype=wp.int64),
+        skin: real,
+        # Model:
+        radius: wp.array(dtype=real),
+        mass: wp.array(dtype=real),
+        inertia: wp.array(dtype=real),
+        inv_mass: wp.array(dtype=real),
+        inv_inertia: wp.array(dtype=real),
+        replica: wp.array(dtype=wp.int32),
+        rep_g: wp.array(dtype=vec2),
+        rep_kn: wp.array(dtype=real),
+        rep_etan: wp.array(dtype=real),
+        rep_kt: wp.array(dtype=real),
+        rep_etat: wp.array(dtype=real),
+        rep_mu: wp.array(dtype=real),
+        L: real,
+        Ly: real,
+        floor_n: int,
+        floor_spacing: real,
+        floor_radius: real,
+        floor_mass: real,
+        dt: real,
+        lead: real,
+        K: int,
+        # State:
+        x: wp.array(dtype=vec2),
+        v: wp.array(dtype=vec2),
+        w: wp.array(dtype=real),
+        a: wp.array(dtype=vec2),
+        alpha: wp.array(dtype=real),
+        b: wp.array(dtype=vec2),
+        beta3: wp.array(dtype=real),
+        step: wp.array(dtype=wp.int64),
+        nbr: wp.array(dtype=wp.int32),
+        nbr_count: wp.array(dtype=wp.int32),
+        max_nbr: int,
+        x_ref: wp.array(dtype=vec2),
+        c_partner: wp.array(dtype=wp.int32),
+        c_ut: wp.array(dtype=real),
+        c_count: wp.array(dtype=wp.int32),
+        pub_x: wp.array(dtype=vec2),
+        pub_v: wp.array(dtype=vec2),
+        pub_w: wp.array(dtype=real),
+        # outputs:
+        f: wp.array(dtype=vec2),
+        tau: wp.array(dtype=real),
+        obs_pp_steps: wp.array(dtype=wp.int64),
+        obs_fl_steps: wp.array(dtype=wp.int64),
+        obs_multi_steps: wp.array(dtype=wp.int64),
+        obs_pp_begun: wp.array(dtype=wp.int64),
+        obs_fl_begun: wp.array(dtype=wp.int64),
+        obs_energy: wp.array(dtype=wp.float64),
+        errors: wp.array(dtype=wp.int32),
+    ):
+        """``nsteps`` steps of every disk of the block (after lane_prologue): per step
+        [rebuild?] forces, integrator update, publish, one barrier. Idle lanes (past the block's
+        last disk) and the lanes of frozen replicas only keep the barriers."""
+        t = wp.tid()
+        blk = t // BLOCK
+        i = blk_start[blk] + (t - blk * BLOCK)
+        n = x.shape[0]
+        run = int(0)
+        rep = int(0)
+        if i < blk_start[blk + 1]:
+            rep = replica[i]
+            run = active[rep]
+        else:
+            i = blk_start[blk]  # an idle lane: valid index, never used for work
+        lo = rep_start[rep]
+        hi = rep_start[rep + 1]
+        step0 = step[0]
+        pending = global_flag[0]
+        half_skin = real(0.5) * skin
+        g = rep_g[rep]
+        # the lane's disk in registers
+        xi = x[i]
+        vi = v[i]
+        wi = w[i]
+        ai = a[i]
+        ali = alpha[i]
+        bi = b[i]
+        bti = beta3[i]
+        xref = x_ref[i]
+        ri = radius[i]
+        mi = mass[i]
+        ii = inertia[i]
+        inv_m = inv_mass[i]
+        inv_i = inv_inertia[i]
+        k_n = rep_kn[rep]
+        eta_n = rep_etan[rep]
+        k_t = rep_kt[rep]
+        eta_t = rep_etat[rep]
+        mu = rep_mu[rep]
+        acc_e = obs_energy[i]
+        acc_pp = obs_pp_steps[i]
+        acc_fl = obs_fl_steps[i]
+        acc_multi = obs_multi_steps[i]
+        acc_bpp = obs_pp_begun[i]
+        acc_bfl = obs_fl_begun[i]
+        fi = f[i]
+        ti = tau[i]
+        builds = wp.int64(0)
+        for s in range(nsteps):
+            gstep = step0 + wp.int64(s)
+            par = int(gstep % wp.int64(2))
+            base = par * n
+            nxt = (1 - par) * n
+            last = s == nsteps - 1
+            due = gstep + wp.int64(1)
+            if run != 0:
+                if rep_flag[2 * rep + par] == gstep or (s == 0 and pending != 0):
+                    rebuild_lane(i, xi, ri, lo, hi, pub_x, base, radius, L, Ly, skin, max_nbr, nbr, nbr_count,
+                                 errors)
+                    xref = xi
+                    if i == lo:
+                        builds = builds + wp.int64(1)
+                fi, ti, n_new, n_pp, n_fl, b_pp, b_fl = contact_sum(
+                    i, par, xi, vi, wi, ri, mi, k_n, eta_n, k_t, eta_t, mu, radius, mass, L, Ly, floor_n,
+                    floor_spacing, floor_radius, floor_mass, dt, lead, K, pub_x, pub_v, pub_w, base, nbr, nbr_count,
+                    max_nbr, c_partner, c_ut, c_count, errors,
+                )
+                c_count[nxt + i] = n_new
+                if n_pp > 0:
+                    acc_pp = acc_pp + wp.int64(1)
+                if n_fl > 0:
+                    acc_fl = acc_fl + wp.int64(1)
+                if n_pp + n_fl >= 2:
+                    acc_multi = acc_multi + wp.int64(1)
+                if b_pp > 0:
+                    acc_bpp = acc_bpp + wp.int64(b_pp)
+                if b_fl > 0:
+                    acc_bfl = acc_bfl + wp.int64(b_fl)
+                if wp.static(GEAR):
+                    xc, vc, ac, bc, wc, alc, btc = gear_corrected(fi, ti, inv_m, inv_i, g, xi, vi, ai, bi, wi, ali,
+                                                                  bti, dt, L, Ly)
+                    acc_e = acc_e + wp.float64(energy(mi, ii, vc, wc))
+                    if last:
+                        xi = xc
+                        vi = vc
+                        ai = ac
+                        if wp.static(SPIN):
+                            wi = wc
+                        if wp.static(SPIN):
+                            ali = alc
+                    else:
+                        xp, vp, ap, wpr, alp = gear_predicted(xc, vc, ac, bc, wc, alc, btc, dt, L, Ly)
+                        xi = xp
+                        request(xp, xref, L, Ly, half_skin, rep_flag, rep, due)
+                        vi = vp
+                        ai = ap
+                        if wp.static(SPIN):
+                            wi = wpr
+                        if wp.static(SPIN):
+                            ali = alp
+                        pub_x[nxt + i] = xi
+                        pub_v[nxt + i] = vi
+                        pub_w[nxt + i] = wi
+                    bi = bc
+                    if wp.static(SPIN):
+                        bti = btc
+                if wp.static(AB2):
+                    xn, vn, wn, an, al = ab2_updated(fi, ti, inv_m, inv_i, g, xi, vi, wi, ai, ali, dt, L, Ly)
+                    xi = xn
+                    request(xn, xref, L, Ly, half_skin, rep_flag, rep, due)
+                    vi = vn
+                    if wp.static(SPIN):
+                        wi = wn
+                    ai = an
+                    if wp.static(SPIN):
+                        ali = al
+                    acc_e = acc_e + wp.float64(energy(mi, ii, vn, wn))
+                    pub_x[nxt + i] = xi
+                    pub_v[nxt + i] = vi
+                    pub_w[nxt + i] = wi
+                if wp.static(VERLET):
+                    an = accel(fi, inv_m, g)
+                    aln = ti * inv_i
+                    vn, wn = verlet_half_kick(vi, wi, an, aln, dt)
+                    ai = an
+                    if wp.static(SPIN):
+                        ali = aln
+                    acc_e = acc_e + wp.float64(energy(mi, ii, vn, wn))
+                    if last:
+                        vi = vn
+                        if wp.static(SPIN):
+                            wi = wn
+                    else:
+                        vh, wh = verlet_half_kick(vn, wn, an, aln, dt)
+                        vi = vh
+                        if wp.static(SPIN):
+                            wi = wh
+                        xi = wrap_position(xi + dt * vh, L, Ly)
+                        request(xi, xref, L, Ly, half_skin, rep_flag, rep, due)
+                        pub_x[nxt + i] = xi
+                        pub_v[nxt + i] = vi
+                        pub_w[nxt + i] = wi
+            block_sync()
+        if run != 0:
+            x[i] = xi
+            v[i] = vi
+            a[i] = ai
+            if wp.static(SPIN):
+                w[i] = wi
+                alpha[i] = ali
+            if wp.static(GEAR):
+                b[i] = bi
+                if wp.static(SPIN):
+                    beta3[i] = bti
+            x_ref[i] = xref
+            f[i] = fi
+            tau[i] = ti
+            obs_energy[i] = acc_e
+            obs_pp_steps[i] = acc_pp
+            obs_fl_steps[i] = acc_fl
+            obs_multi_steps[i] = acc_multi
+            obs_pp_begun[i] = acc_bpp
+            obs_fl_begun[i] = acc_bfl
+            if builds > wp.int64(0):
+                wp.atomic_add(n_builds, 0, builds)
+
+    @kernel
+    def lane_finish(nsteps: int, step: wp.array(dtype=wp.int64), global_flag: wp.array(dtype=wp.int32)):
+        step[0] = step[0] + wp.int64(nsteps)
+        global_flag[0] = 0
+
+    return LaneSet(prologue=lane_prologue, steps=lane_steps, finish=lane_finish, block=BLOCK, module=mod)

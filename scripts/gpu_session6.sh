@@ -1,0 +1,69 @@
+#!/usr/bin/env bash
+# GPU session 3 (issue 4's lane kernel, issue 6's thesis phase diagram). Carries .devwarp/b and
+# .whl (part a staged into /tmp/stage by the previous call); optionally outputs/gpu/phase.tgz
+# (a run to resume when the machine is fresh).
+#   MODE=full    lane-kernel checks, the benchmark (loop vs lane, block sizes; graph vs lane on the
+#                long slope), then the phase diagram with the fastest fused kernel, cut at PD_S s
+#   MODE=phase   resume the phase diagram (from /tmp/phase if this machine still has it, else
+#                from the carried phase.tgz), cut at PD_S s
+#   MODE=cluster the long slope, 8 seeds as replicas on the lane kernel (figure 6.4's onset), CL_S s
+# Brings back $OUT/s6/* (logs, JSON) and $OUT/phase.tgz / $OUT/cluster.tgz (run dirs).
+set -uo pipefail
+source .devwarp/b/warp-env.sh || exit 1
+[ -d /tmp/site2/zarr ] || python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --upgrade \
+    --target /tmp/site2 .whl/*.whl || exit 1
+export PYTHONPATH=$PWD:/tmp/site2:$PWD/.whl/pure:${PYTHONPATH:-} PYTHONUNBUFFERED=1
+S=$OUT/s6; mkdir -p $S
+MODE=${MODE:-full}
+nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader | tee -a $S/gpu.txt
+SECONDS=0
+FZ="run.fused=auto"
+if [ "$MODE" = full ]; then
+  python scripts/gpu_check.py --lane-only 2>&1 | tee $S/lane_check.txt
+  if grep -q FAIL $S/lane_check.txt; then echo "lane checks failed: the phase diagram runs on the loop kernel"; FZ="run.fused=loop"; fi
+  echo "checks: $SECONDS s"
+  B="python -m warpgran.bench --device cuda --steps 20000 --warmup 2000 --block 1000"
+  $B --scene phase_batch --path fused --fused loop lane --fused-block 32 64 128 --json $S/bench_phase.json 2>&1 | grep "^#"
+  $B --scene collisional --path graph fused --fused loop lane --fused-block 64 128 --json $S/bench_coll.json 2>&1 | grep "^#"
+  $B --scene long_slope --path graph fused --fused lane --json $S/bench_long.json 2>&1 | grep "^#"
+  $B --scene phase_batch --path fused --fused lane --precision float32 --json $S/bench_phase_f32.json 2>&1 | grep "^#"
+  echo "bench: $SECONDS s"
+  if [ "$FZ" = "run.fused=auto" ]; then
+    FZ=$(python - <<'PY'
+import json, os
+rows = json.load(open(os.environ["OUT"] + "/s6/bench_phase.json"))
+best = max(rows, key=lambda r: r["particle_steps_per_s"])
+k = best["path"].split(":")[-1]
+print(f"run.fused={k}" + (f" run.fused_block={best['fused_block']}" if k == "lane" else ""))
+PY
+)
+  fi
+  echo "phase diagram with: $FZ" | tee -a $S/phase.log
+fi
+pack_phase() { [ -d /tmp/phase ] && tar -C /tmp -czf $OUT/phase.tgz phase; ls -la $OUT; }
+if [ "$MODE" = full ] || [ "$MODE" = phase ]; then
+  trap pack_phase EXIT
+  if [ -f /tmp/phase/checkpoint.npz ]; then
+    ARGS="resume=/tmp/phase"
+  elif [ -f outputs/gpu/phase.tgz ]; then
+    tar -C /tmp -xzf outputs/gpu/phase.tgz; ARGS="resume=/tmp/phase"
+  else
+    ARGS="+experiment=phase_diagram scale=thesis run.block=1000 $FZ"
+  fi
+  T0=$SECONDS
+  timeout -s INT ${PD_S:-300} python -m warpgran $ARGS output.progress=log output.log_every_s=30 \
+      hydra.run.dir=/tmp/phase 2>&1 | tail -30 | tee -a $S/phase.log
+  echo "phase diagram ($ARGS): $((SECONDS - T0)) s" | tee -a $S/phase.log
+fi
+if [ "$MODE" = cluster ]; then
+  pack_cl() { [ -d /tmp/cluster ] && tar -C /tmp -czf $OUT/cluster.tgz --exclude='*.zarr/snapshots*' cluster; ls -la $OUT; }
+  trap pack_cl EXIT
+  if [ -f /tmp/cluster/checkpoint.npz ]; then ARGS="resume=/tmp/cluster"
+  elif [ -f outputs/gpu/cluster.tgz ]; then tar -C /tmp -xzf outputs/gpu/cluster.tgz; ARGS="resume=/tmp/cluster"
+  else ARGS="+experiment=clustering scale=thesis run.t_end=5000 run.replicas=8 run.path=fused run.fused=lane run.block=1000 output.snapshot_every=0 experiment.analysis=none"
+  fi
+  T0=$SECONDS
+  timeout -s INT ${CL_S:-300} python -m warpgran $ARGS output.progress=log output.log_every_s=30 \
+      hydra.run.dir=/tmp/cluster 2>&1 | tail -30 | tee -a $S/cluster.log
+  echo "clustering ($ARGS): $((SECONDS - T0)) s" | tee -a $S/cluster.log
+fi
