@@ -51,7 +51,8 @@ if [ "$MODE" = full ] || [ "$MODE" = phase ]; then
     ARGS="+experiment=phase_diagram scale=thesis run.block=1000 $FZ"
   fi
   T0=$SECONDS
-  timeout -s INT ${PD_S:-300} python -m warpgran $ARGS output.progress=log output.log_every_s=30 \
+  PD=${PD_S:-$((565 - SECONDS))}; echo "phase diagram for $PD s"
+  timeout -s INT $PD python -m warpgran $ARGS output.progress=log output.log_every_s=30 \
       hydra.run.dir=/tmp/phase 2>&1 | tail -30 | tee -a $S/phase.log
   echo "phase diagram ($ARGS): $((SECONDS - T0)) s" | tee -a $S/phase.log
 fi
@@ -63,7 +64,8 @@ if [ "$MODE" = cluster ]; then
   else ARGS="+experiment=clustering scale=thesis run.t_end=5000 run.replicas=8 run.path=fused run.fused=lane run.block=1000 output.snapshot_every=0 experiment.analysis=none"
   fi
   T0=$SECONDS
-  timeout -s INT ${CL_S:-300} python -m warpgran $ARGS output.progress=log output.log_every_s=30 \
+  CL=${CL_S:-$((565 - SECONDS))}
+  timeout -s INT $CL python -m warpgran $ARGS output.progress=log output.log_every_s=30 \
       hydra.run.dir=/tmp/cluster 2>&1 | tail -30 | tee -a $S/cluster.log
   echo "clustering ($ARGS): $((SECONDS - T0)) s" | tee -a $S/cluster.log
 fi
