@@ -9,6 +9,7 @@
 #   MODE=cluster the long slope, 8 seeds as replicas on the lane kernel (figure 6.4's onset), CL_S s
 # Brings back $OUT/s6/* (logs, JSON) and $OUT/phase.tgz / $OUT/cluster.tgz (run dirs).
 set -uo pipefail
+SECONDS=0
 source .devwarp/b/warp-env.sh || exit 1
 [ -d /tmp/site2/zarr ] || python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --upgrade \
     --target /tmp/site2 .whl/*.whl || exit 1
@@ -16,7 +17,7 @@ export PYTHONPATH=$PWD:/tmp/site2:$PWD/.whl/pure:${PYTHONPATH:-} PYTHONUNBUFFERE
 S=$OUT/s6; mkdir -p $S
 MODE=${MODE:-full}
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader | tee -a $S/gpu.txt
-SECONDS=0
+echo "setup: $SECONDS s"
 FZ="run.fused=auto"
 if [ "$MODE" = full ]; then
   python scripts/gpu_check.py --lane-only 2>&1 | tee $S/lane_check.txt
@@ -51,7 +52,7 @@ if [ "$MODE" = full ] || [ "$MODE" = phase ]; then
     ARGS="+experiment=phase_diagram scale=thesis run.block=1000 $FZ"
   fi
   T0=$SECONDS
-  PD=${PD_S:-$((565 - SECONDS))}; echo "phase diagram for $PD s"
+  PD=${PD_S:-$((560 - SECONDS))}; echo "phase diagram for $PD s"
   timeout -s INT $PD python -m warpgran $ARGS output.progress=log output.log_every_s=30 \
       hydra.run.dir=/tmp/phase 2>&1 | tail -30 | tee -a $S/phase.log
   echo "phase diagram ($ARGS): $((SECONDS - T0)) s" | tee -a $S/phase.log
@@ -64,7 +65,7 @@ if [ "$MODE" = cluster ]; then
   else ARGS="+experiment=clustering scale=thesis run.t_end=5000 run.replicas=8 run.path=fused run.fused=lane run.block=1000 output.snapshot_every=0 experiment.analysis=none"
   fi
   T0=$SECONDS
-  CL=${CL_S:-$((565 - SECONDS))}
+  CL=${CL_S:-$((560 - SECONDS))}
   timeout -s INT $CL python -m warpgran $ARGS output.progress=log output.log_every_s=30 \
       hydra.run.dir=/tmp/cluster 2>&1 | tail -30 | tee -a $S/cluster.log
   echo "clustering ($ARGS): $((SECONDS - T0)) s" | tee -a $S/cluster.log
