@@ -109,6 +109,17 @@ def test_clustering_ci_writes_its_figures(tmp_path):
         assert (d / fig).stat().st_size > 1000
 
 
+def test_clustering_batch_of_seeds_reports_every_onset(tmp_path):
+    """A batch of seeds (run.replicas) on the lane kernel (one step per launch on the CPU) without
+    snapshots: the analysis reports one onset per replica and their spread."""
+    d = tmp_path / "clb"
+    m = simulate(registry.compose("clustering", ["scale=ci", "output.progress=none", "run.replicas=2",
+                                                 "run.path=fused", "run.fused=lane", "output.snapshot_every=0"]),
+                 str(d))
+    assert m["onset_times"] == [None, None] and m["replicas_clustered"] == 0  # uniform at t = 5
+    assert (d / "order_parameter.png").stat().st_size > 1000
+
+
 @pytest.mark.parametrize("variant,n,L", [("c", 1000, 501.0), ("e", 501, 501.0)])
 def test_clustering_variants_compose(variant, n, L):
     from warpgran.config import apply_scale, build

@@ -205,9 +205,15 @@ def clustering(run_dir, store_path, cfg, mat) -> dict:
     out = generic(run_dir, store_path, cfg, mat)
     ds = xr.open_zarr(store_path, consolidated=False)
     t = ds["time"].values
-    a = order_parameter(ds["density"].values[:, 0, :])
-    t_on, thr = onset_time(t, a)
+    dens = ds["density"].values  # (time, replica, xbin)
+    a_all = order_parameter(dens)  # (time, replica)
+    onsets = [onset_time(t, a_all[:, r]) for r in range(a_all.shape[1])]
+    a = a_all[:, 0]
+    t_on, thr = onsets[0]
     fig, ax = plt.subplots(figsize=(6, 3))
+    if a_all.shape[1] > 1:  # a batch of seeds: every replica's A(t), replica 0 on top
+        for r in range(1, a_all.shape[1]):
+            ax.plot(t, a_all[:, r], lw=0.6, color="0.6")
     ax.plot(t, a, lw=1)
     ax.axhline(thr, color="0.5", ls=":", lw=1)
     if t_on is not None:
@@ -219,7 +225,11 @@ def clustering(run_dir, store_path, cfg, mat) -> dict:
     fig.savefig(os.path.join(run_dir, "order_parameter.png"), dpi=120)
     plt.close(fig)
     # snapshots at the thesis' times (t = 0, 1500, 5000), scaled to this run's length
-    snap_t = ds["snap_time"].values
+    snap_t = ds["snap_time"].values if "snap_time" in ds else np.zeros(0)
+    if snap_t.size == 0:
+        out.update({"order_parameter_final": float(a[-1]), "order_parameter_max": float(a.max()),
+                    "onset_time": t_on, "onset_threshold": thr})
+        return _batch_onsets(out, onsets)
     wanted = [0.0, 0.3 * t[-1], t[-1]]
     idx = [int(np.argmin(np.abs(snap_t - w))) for w in wanted]
     fig, axes = plt.subplots(2 * len(idx), 1, figsize=(10, 2.2 * len(idx)),
@@ -238,6 +248,20 @@ def clustering(run_dir, store_path, cfg, mat) -> dict:
     plt.close(fig)
     out.update({"order_parameter_final": float(a[-1]), "order_parameter_max": float(a.max()),
                 "onset_time": t_on, "onset_threshold": thr})
+    return _batch_onsets(out, onsets)
+
+
+def _batch_onsets(out: dict, onsets) -> dict:
+    """For a batch of seeds: every replica's onset time, their median and range."""
+    if len(onsets) > 1:
+        times = [o[0] for o in onsets]
+        got = np.array([x for x in times if x is not None], float)
+        out.update({
+            "onset_times": times,  # per replica (seed run.seed + r); None: no cluster by t_end
+            "onset_time_median": float(np.median(got)) if got.size else None,
+            "onset_time_range": [float(got.min()), float(got.max())] if got.size else None,
+            "replicas_clustered": int(got.size),
+        })
     return out
 
 
