@@ -24,10 +24,9 @@ if [ "$MODE" = full ]; then
   if grep -q FAIL $S/lane_check.txt; then echo "lane checks failed: the phase diagram runs on the loop kernel"; FZ="run.fused=loop"; fi
   echo "checks: $SECONDS s"
   B="python -m warpgran.bench --device cuda --steps 20000 --warmup 2000 --block 1000"
-  $B --scene phase_batch --path fused --fused loop lane --fused-block 32 64 128 --json $S/bench_phase.json 2>&1 | grep "^#"
-  $B --scene collisional --path graph fused --fused loop lane --fused-block 64 128 --json $S/bench_coll.json 2>&1 | grep "^#"
+  $B --scene phase_batch --path fused --fused loop lane --fused-block 32 64 --json $S/bench_phase.json 2>&1 | grep "^#"
+  $B --scene collisional --path graph fused --fused loop lane --json $S/bench_coll.json 2>&1 | grep "^#"
   $B --scene long_slope --path graph fused --fused lane --json $S/bench_long.json 2>&1 | grep "^#"
-  $B --scene phase_batch --path fused --fused lane --precision float32 --json $S/bench_phase_f32.json 2>&1 | grep "^#"
   echo "bench: $SECONDS s"
   if [ "$FZ" = "run.fused=auto" ]; then
     FZ=$(python - <<'PY'
