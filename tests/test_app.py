@@ -13,6 +13,7 @@ import xarray as xr
 
 from warpgran import registry
 from warpgran.config import apply_scale, build
+from warpgran.material import ParameterError
 from warpgran.run import simulate
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -131,6 +132,25 @@ def test_interrupted_run_resumes_bit_for_bit(tmp_path):
     assert b.attrs["status"] == "complete"
     for v in ("time", "energy", "energy_tagged", "collisions_pp", "contact_steps_multi", "energy_steps", "x", "vx",
               "omega"):
+        assert np.array_equal(a[v].values, b[v].values), v
+
+
+def test_complete_run_extends_bit_for_bit(tmp_path):
+    """extend=T continues a complete run to a later t_end: the same rows as one run to T."""
+    over = ["scale=ci", "output.progress=none", "run.t_avg_start=0"]
+    ref = tmp_path / "ref"
+    simulate(registry.compose("collisional_flow", over + ["run.t_end=8"]), str(ref))
+    short = tmp_path / "short"
+    simulate(registry.compose("collisional_flow", over + ["run.t_end=5"]), str(short))
+    with pytest.raises(ParameterError, match="extend = 4.0 is invalid: allowed range is extend > the run's t_end = 5"):
+        simulate(registry.compose(None, [f"resume={short}", "extend=4"]), "unused")
+    with pytest.raises(ParameterError, match="without resume"):
+        simulate(registry.compose("collisional_flow", over + ["extend=9"]), str(tmp_path / "x"))
+    simulate(registry.compose(None, [f"resume={short}", "extend=8"]), "unused")
+    a = xr.open_zarr(ref / "run.zarr", consolidated=False)
+    b = xr.open_zarr(short / "run.zarr", consolidated=False)
+    assert b.attrs["status"] == "complete" and b.attrs["t_end"] == 8.0 and b.attrs["extended_from"] == 5.0
+    for v in ("time", "energy", "collisions_pp", "x"):
         assert np.array_equal(a[v].values, b[v].values), v
 
 

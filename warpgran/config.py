@@ -165,6 +165,8 @@ class Config:
     scale: str = "ci"
     scales: dict = field(default_factory=dict)  # scale name -> overrides, merged by apply_scale
     resume: Optional[str] = None
+    # with resume: continue the run (an interrupted or a complete one) to this later t_end
+    extend: Optional[float] = None
     overrides: list = field(default_factory=list)  # the command line's overrides (they beat the scale's)
     fail: bool = False  # for tests of the sweep machinery: the job raises before running
 

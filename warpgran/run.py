@@ -136,8 +136,11 @@ def _simulate(cfg, run_dir: str, stop_after_rows: int | None = None) -> dict:
     from omegaconf import OmegaConf
 
     resume = cfg.get("resume")
+    extend = cfg.get("extend")
+    if extend is not None and not resume:
+        raise ParameterError(f"extend = {extend} is invalid without resume=RUN_DIR (it sets a resumed run's new t_end)")
     if resume:
-        run_dir, cfg = _resume_config(resume)
+        run_dir, cfg = _resume_config(resume, extend)
     cfg = C.apply_scale(cfg)
     if C.engine_of(cfg) == "event_driven":  # the inelastic hard-disk model (warpgran.event_driven)
         from .event_driven import from_config
@@ -170,8 +173,18 @@ def _simulate(cfg, run_dir: str, stop_after_rows: int | None = None) -> dict:
         ck = dict(np.load(os.path.join(run_dir, CHECKPOINT)))
         sim.restore(ck)
         store = RunStore.open(store_path)
-        store.truncate(int(ck["_n_time"]), int(ck["_n_snap"]))
+        n_time, n_snap = int(ck["_n_time"]), int(ck["_n_snap"])
+        if extend is not None and sim.step % n_every != 0:
+            # the old end's row (and snapshot) lie off the row cadence: drop them, so that the
+            # extended store has the rows of one run to the new t_end
+            n_time -= 1
+            if n_snap and int(store.read("snap_step")[n_snap - 1]) == sim.step:
+                n_snap -= 1
+        store.truncate(n_time, n_snap)
         store.set_status("incomplete", f"resumed at step {sim.step}")
+        if extend is not None:
+            store.set_attrs(t_end=float(cfg.run.t_end), total_steps=total, extended_from=store.attrs.get("t_end"))
+            log.info("extending %s to t_end = %g", run_dir, cfg.run.t_end)
         log.info("resuming %s at step %d (t = %.6g)", run_dir, sim.step, sim.time)
     else:
         floor_x = scene.floor.disk_positions()[:, 0] if scene.floor.kind == "bumpy" else None
@@ -317,8 +330,9 @@ def _simulate(cfg, run_dir: str, stop_after_rows: int | None = None) -> dict:
     return metrics
 
 
-def _resume_config(path: str):
-    """(run_dir, config) of the run to resume, from its store (not from the command line)."""
+def _resume_config(path: str, extend: float | None = None):
+    """(run_dir, config) of the run to resume, from its store (not from the command line; only
+    ``extend`` changes it: the new t_end, which lets a complete run continue)."""
     from omegaconf import OmegaConf
 
     run_dir = path[:-len(STORE)].rstrip("/") if path.rstrip("/").endswith(STORE) else path
@@ -331,8 +345,18 @@ def _resume_config(path: str):
         raise ParameterError(f"resume = {path!r} is invalid: {exc}") from None
     if not os.path.exists(os.path.join(run_dir, CHECKPOINT)):
         raise ParameterError(f"resume = {path!r} is invalid: it has no {CHECKPOINT} to continue from")
-    if store.attrs.get("status") == "complete":
-        raise ParameterError(f"resume = {path!r} is invalid: that run is already complete")
     cfg = OmegaConf.create(store.attrs["config"])
+    t_old = float(cfg.run.t_end)
+    if extend is not None:
+        if not float(extend) > t_old:
+            raise ParameterError(f"extend = {extend} is invalid: allowed range is extend > the run's t_end = {t_old:g}")
+        if store.attrs.get("stopped_early_at") is not None:
+            raise ParameterError(f"extend = {extend} is invalid: that run stopped early (run.stop_when): nothing to extend")
+        cfg.run.t_end = float(extend)
+        # recorded as a command-line override, so that the scale's preset does not undo it
+        cfg.overrides = [o for o in (cfg.get("overrides") or []) if not o.startswith("run.t_end=")] + [
+            f"run.t_end={float(extend)}"]
+    elif store.attrs.get("status") == "complete":
+        raise ParameterError(f"resume = {path!r} is invalid: that run is already complete (extend=T continues it to t = T)")
     cfg.resume = None
     return run_dir, cfg
