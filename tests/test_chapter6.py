@@ -120,7 +120,7 @@ def test_clustering_batch_of_seeds_reports_every_onset(tmp_path):
     assert (d / "order_parameter.png").stat().st_size > 1000
 
 
-@pytest.mark.parametrize("variant,n,L", [("c", 1000, 501.0), ("e", 501, 501.0)])
+@pytest.mark.parametrize("variant,n,L", [("c", 1000, 501.0), ("e", 501, 501.0), ("d075", 376, 501.0)])
 def test_clustering_variants_compose(variant, n, L):
     from warpgran.config import apply_scale, build
 
