@@ -21,7 +21,7 @@ echo "setup: $SECONDS s"
 FZ="run.fused=auto"
 if [ "$MODE" = full ]; then
   python scripts/gpu_check.py --lane-only 2>&1 | tee $S/lane_check.txt
-  if grep -q FAIL $S/lane_check.txt; then echo "lane checks failed: the phase diagram runs on the loop kernel"; FZ="run.fused=loop"; fi
+  if grep -q FAIL $S/lane_check.txt; then echo "lane checks failed: the phase diagram runs on the loop kernel"; FZ="run.fused=loop"; CLPATH="run.path=graph"; fi
   echo "checks: $SECONDS s"
   B="python -m warpgran.bench --device cuda --steps 20000 --warmup 2000 --block 1000"
   $B --scene phase_batch --path fused --fused loop lane --fused-block 32 64 --json $S/bench_phase.json 2>&1 | grep "^#"
@@ -39,6 +39,20 @@ PY
 )
   fi
   echo "phase diagram with: $FZ" | tee -a $S/phase.log
+  # the phase diagram needs 2e8 steps: if this call and one more cannot finish it, run the
+  # clustering batch instead (8 seeds, to the t_end the lane kernel's long-slope speed allows)
+  CHOICE=$(python - <<'PY'
+import json, os, time
+d = os.environ["OUT"] + "/s6/"
+ph = max(r["steps_per_s"] for r in json.load(open(d + "bench_phase.json")))
+lo = [r["steps_per_s"] for r in json.load(open(d + "bench_long.json")) if "lane" in r["path"]]
+need = 2e8 / ph
+print("phase" if need < 850 else "cluster", int(need), int(lo[0]) if lo else 0)
+PY
+)
+  echo "choice (mode, phase diagram s, long-slope lane steps/s): $CHOICE" | tee -a $S/phase.log
+  set -- ${CHOICE:-phase 0 0}
+  if [ "$1" = cluster ]; then MODE=cluster; LSPS=$3; fi
 fi
 pack_phase() { [ -d /tmp/phase ] && tar -C /tmp -czf $OUT/phase.tgz phase; ls -la $OUT; }
 if [ "$MODE" = full ] || [ "$MODE" = phase ]; then
@@ -61,7 +75,11 @@ if [ "$MODE" = cluster ]; then
   trap pack_cl EXIT
   if [ -f /tmp/cluster/checkpoint.npz ]; then ARGS="resume=/tmp/cluster"
   elif [ -f outputs/gpu/cluster.tgz ]; then tar -C /tmp -xzf outputs/gpu/cluster.tgz; ARGS="resume=/tmp/cluster"
-  else ARGS="+experiment=clustering scale=thesis run.t_end=5000 run.replicas=8 run.path=fused run.fused=lane run.block=1000 output.snapshot_every=0 experiment.analysis=none"
+  else
+    TE=5000
+    if [ -n "${LSPS:-}" ] && [ "$LSPS" -gt 0 ]; then TE=$(( (560 - SECONDS) * LSPS / 10000 * 85 / 100 )); [ $TE -gt 5000 ] && TE=5000; fi
+    echo "clustering batch to t = $TE" | tee -a $S/cluster.log
+    ARGS="+experiment=clustering scale=thesis run.t_end=$TE run.replicas=8 ${CLPATH:-run.path=fused run.fused=lane} run.block=1000 output.snapshot_every=0 experiment.analysis=none"
   fi
   T0=$SECONDS
   CL=${CL_S:-$((560 - SECONDS))}
