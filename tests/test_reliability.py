@@ -232,3 +232,54 @@ def test_float32_that_cannot_resolve_a_step_is_refused(tmp_path):
     # short boxes are fine, and the refusal can be overridden to measure the damage
     Simulation(S.slope(10, 0.45, floor="bumpy", n_s=50), TABLE_6_1, precision="float32")
     Simulation(S.slope(10, 0.45, floor="bumpy", n_s=1000), TABLE_6_1, precision="float32", allow_coarse_float32=True)
+
+
+def _row(k, n_rep=1, n_bins=4):
+    from warpgran.store import SERIES
+
+    row = {"time": float(k), "step": k}
+    for name in SERIES:
+        if name == "step":
+            continue
+        shape = {"density": (n_rep, n_bins)}.get(name, (n_rep,) if name in (
+            "energy", "collisions_pp", "collisions_floor", "contact_steps_pp", "contact_steps_floor",
+            "contact_steps_multi", "energy_steps") else ())
+        row[name] = np.full(shape, float(k))
+    return row
+
+
+def test_sigint_during_a_flush_leaves_every_array_equally_long(tmp_path):
+    """A SIGINT that lands while a flush writes (as a GPU run's ``timeout -s INT`` once did: some
+    arrays got the rows, others not) is held off until the flush ends; a store an older writer
+    left uneven is cut to its common rows by repair()."""
+    from warpgran.store import SERIES, RunStore
+
+    path = str(tmp_path / "run.zarr")
+    st = RunStore.create(path, n_replicas=1, diameter=np.ones(3), replica=np.zeros(3, int), L=4.0, bin_width=1.0,
+                         floor_x=None, attrs={})
+    for k in range(5):
+        st.append_row(_row(k))
+
+    class Sig:  # the group, sending SIGINT to this process when the flush reaches "energy"
+        def __init__(self, g):
+            self.g = g
+
+        def __getitem__(self, name):
+            if name == "energy":
+                os.kill(os.getpid(), signal.SIGINT)
+            return self.g[name]
+
+        def __getattr__(self, name):
+            return getattr(self.g, name)
+
+    real = st.group
+    st.group = Sig(real)
+    with pytest.raises(KeyboardInterrupt):
+        st.flush(5)
+    st.group = real
+    lengths = {name: real[name].shape[0] for name in ("time", *SERIES)}
+    assert set(lengths.values()) == {5}, lengths
+    real["energy"].resize((3, 1))  # as a writer killed mid-flush would leave it
+    again = RunStore.open(path)
+    assert again.n_time == 3 and again.repair()
+    assert {real[name].shape[0] for name in ("time", *SERIES)} == {3}

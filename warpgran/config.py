@@ -95,8 +95,9 @@ class RunConf:
     # engine path: auto (fused per-system kernel for small replicas, else the per-disk graph),
     # graph or fused; see docs/design.md
     path: str = "auto"
-    # fused kernel (path fused): auto (lane on CUDA, loop on the CPU), lane or loop; and the lane
-    # kernel's threads per block (null: the smallest multiple of 32 holding the largest replica)
+    # fused kernel (path fused): auto (= loop), loop, or lane (CUDA; on the CPU one step per
+    # launch); the lane kernel's threads per block (null: the smallest multiple of 32 holding
+    # the largest replica)
     fused: str = "auto"
     fused_block: Optional[int] = None
     # stop before t_end: "none", or "phase_decided" (every replica accelerated, E > e_accelerated,

@@ -96,8 +96,8 @@ class Simulation:
         fused: which fused kernel: "lane" (one thread per disk, its state in registers, one
             barrier per step: :func:`warpgran.kernels.get_fused_lanes`; CUDA, replicas of at most
             1024 disks), "loop" (lanes loop over their disks, two barriers per step:
-            :func:`warpgran.kernels.get_fused`; the CPU's) or "auto" (lane on CUDA, loop on the
-            CPU). Both give the same trajectory to the last bit. On the CPU "lane" runs one step
+            :func:`warpgran.kernels.get_fused`) or "auto" (loop: on an H100 the lane kernel was
+            not faster). Both give the same trajectory to the last bit. On the CPU "lane" runs one step
             per launch (a serial launch cannot keep a block in step): for tests.
         fused_block: threads per block of the lane kernel (a multiple of 32, at least the largest
             replica; whole replicas are packed into blocks); None: the smallest such.
@@ -226,7 +226,9 @@ class Simulation:
             # a rebuild request per replica, in two slots by the parity of the step it is due at
             self.rep_flag = wp.full(2 * self.scene.n_replicas, -1, dtype=wp.int64, device=self.device)
             if fused == "auto":
-                fused = "lane" if self.device.is_cuda and n_max <= self.LANE_MAX_BLOCK else "loop"
+                # measured on an H100 (docs/performance.md): lane = loop within 1-7% (the loop
+                # kernel ahead) for replicas of 20 and 50 disks, so the simpler one runs
+                fused = "loop"
             if fused == "lane":
                 if fused_block is None:
                     fused_block = 32 * math.ceil(n_max / 32)

@@ -1376,7 +1376,9 @@ def get_fused_lanes(precision: str, tangential: bool, floor: str, sliding: str, 
     ERR_NBR = ERR_NEIGHBOR_OVERFLOW
     tag = f"{precision}_{'t' if tangential else 'n'}_{floor}_{sliding}_{integrator}_b{BLOCK}"
     mod = f"warpgran_lanes_{tag}"
-    kernel = functools.partial(wp.kernel, module=mod, enable_backward=False)
+    # every kernel of the module is launched with block_dim = BLOCK: each needs the bound (a
+    # prologue compiled without it took more than 64 registers and a 1024-thread launch failed)
+    kernel = functools.partial(wp.kernel, module=mod, enable_backward=False, launch_bounds=BLOCK)
     func = functools.partial(wp.func, module=mod)
 
     @func
@@ -1462,7 +1464,7 @@ def get_fused_lanes(precision: str, tangential: bool, floor: str, sliding: str, 
         pub_v[base + i] = v[i]
         pub_w[base + i] = w[i]
 
-    @kernel(launch_bounds=BLOCK)
+    @kernel
     def lane_steps(
         nsteps: int,
         blk_start: wp.array(dtype=wp.int32),

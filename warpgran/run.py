@@ -180,6 +180,12 @@ def _simulate(cfg, run_dir: str, stop_after_rows: int | None = None) -> dict:
             n_time -= 1
             if n_snap and int(store.read("snap_step")[n_snap - 1]) == sim.step:
                 n_snap -= 1
+        if store.n_time < n_time or store.n_snap < n_snap:
+            raise StoreError(
+                f"{store_path} holds {store.n_time} rows and {store.n_snap} snapshots, fewer than its checkpoint "
+                f"({n_time}, {n_snap}): a writer was killed mid-flush; it cannot be resumed exactly (analyse it "
+                "with python -m warpgran.analysis, which cuts it to its complete rows)"
+            )
         store.truncate(n_time, n_snap)
         store.set_status("incomplete", f"resumed at step {sim.step}")
         if extend is not None:

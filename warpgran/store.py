@@ -36,8 +36,11 @@ from __future__ import annotations
 
 import datetime
 import json
+import contextlib
 import math
 import os
+import signal
+import threading
 
 import numpy as np
 import zarr
@@ -85,6 +88,11 @@ class RunStore:
         self.path = path
         self._rows: list[dict] = []
         self._snaps: list[dict] = []
+        # the rows (snapshots) every array holds: the common prefix, should an earlier writer
+        # have been stopped part-way through a flush
+        self._n_rows = min(int(group[n].shape[0]) for n in ("time", *SERIES)) if "time" in group else 0
+        self._n_snaps = min(int(group[n].shape[0]) for n in ("snap_time", "snap_step", *SNAPSHOT_FIELDS,
+                                                               *SNAPSHOT_COUNTERS)) if "snap_time" in group else 0
 
     # ------------------------------------------------------------------ creation
     @classmethod
@@ -149,11 +157,11 @@ class RunStore:
     # ------------------------------------------------------------------- writing
     @property
     def n_time(self) -> int:
-        return int(self.group["time"].shape[0]) + len(self._rows)
+        return self._n_rows + len(self._rows)
 
     @property
     def n_snap(self) -> int:
-        return int(self.group["snap_time"].shape[0]) + len(self._snaps)
+        return self._n_snaps + len(self._snaps)
 
     def append_row(self, row: dict) -> None:
         """Buffer one time-series row (keys: "time" and every name in SERIES)."""
@@ -163,29 +171,37 @@ class RunStore:
         self._snaps.append({"snap_time": t, "snap_step": step, **fields})
 
     def flush(self, steps_done: int | None = None) -> None:
-        """Write buffered rows and snapshots, then the step count (data first, counts last)."""
-        if self._rows:
-            k = len(self._rows)
-            for name in ("time", *SERIES):
-                arr = self.group[name]
-                n = arr.shape[0]
-                block = np.stack([np.asarray(r[name]) for r in self._rows]).astype(arr.dtype)
-                arr.resize((n + k, *arr.shape[1:]))
-                arr[n:n + k] = block
-            self._rows = []
-        if self._snaps:
-            k = len(self._snaps)
-            for name in ("snap_time", "snap_step", *SNAPSHOT_FIELDS, *SNAPSHOT_COUNTERS):
-                arr = self.group[name]
-                n = arr.shape[0]
-                zero = np.zeros(arr.shape[1:], arr.dtype)  # counters are optional for writers
-                block = np.stack([np.asarray(s.get(name, zero)) for s in self._snaps]).astype(arr.dtype)
-                arr.resize((n + k, *arr.shape[1:]))
-                arr[n:n + k] = block
-            self._snaps = []
-        if steps_done is not None:
-            self.group.attrs.update({"steps_done": int(steps_done),
-                                     "last_flush": datetime.datetime.now(datetime.timezone.utc).isoformat()})
+        """Write buffered rows and snapshots, then the step count (data first, counts last).
+
+        SIGINT is held off while it writes (a Ctrl-C or ``timeout -s INT`` lands after it: an
+        interrupt in the middle once left arrays of unequal length), and
+        every array is written to the same target length from the committed count, so a flush
+        repeated after an interruption leaves all arrays equally long."""
+        with _sigint_deferred():
+            if self._rows:
+                k = len(self._rows)
+                n0, n1 = self._n_rows, self._n_rows + k
+                for name in ("time", *SERIES):
+                    arr = self.group[name]
+                    block = np.stack([np.asarray(r[name]) for r in self._rows]).astype(arr.dtype)
+                    arr.resize((n1, *arr.shape[1:]))
+                    arr[n0:n1] = block
+                self._n_rows = n1
+                self._rows = []
+            if self._snaps:
+                k = len(self._snaps)
+                n0, n1 = self._n_snaps, self._n_snaps + k
+                for name in ("snap_time", "snap_step", *SNAPSHOT_FIELDS, *SNAPSHOT_COUNTERS):
+                    arr = self.group[name]
+                    zero = np.zeros(arr.shape[1:], arr.dtype)  # counters are optional for writers
+                    block = np.stack([np.asarray(s.get(name, zero)) for s in self._snaps]).astype(arr.dtype)
+                    arr.resize((n1, *arr.shape[1:]))
+                    arr[n0:n1] = block
+                self._n_snaps = n1
+                self._snaps = []
+            if steps_done is not None:
+                self.group.attrs.update({"steps_done": int(steps_done),
+                                         "last_flush": datetime.datetime.now(datetime.timezone.utc).isoformat()})
 
     def truncate(self, n_time: int, n_snap: int) -> None:
         """Drop rows written after a checkpoint (resume recomputes them identically)."""
@@ -198,6 +214,21 @@ class RunStore:
             arr = self.group[name]
             if arr.shape[0] > n_snap:
                 arr.resize((n_snap, *arr.shape[1:]))
+        self._n_rows = min(self._n_rows, n_time)
+        self._n_snaps = min(self._n_snaps, n_snap)
+
+    def repair(self) -> bool:
+        """Cut every array to the rows (snapshots) all of them hold, should a writer have been
+        killed part-way through a flush; True if anything was cut."""
+        cut = False
+        for names, n in ((("time", *SERIES), self._n_rows),
+                         (("snap_time", "snap_step", *SNAPSHOT_FIELDS, *SNAPSHOT_COUNTERS), self._n_snaps)):
+            for name in names:
+                arr = self.group[name]
+                if arr.shape[0] > n:
+                    arr.resize((n, *arr.shape[1:]))
+                    cut = True
+        return cut
 
     def set_attrs(self, **kw) -> None:
         self.group.attrs.update(_jsonable(kw))
@@ -211,3 +242,26 @@ class RunStore:
 
     def read(self, name: str) -> np.ndarray:
         return self.group[name][...]
+
+
+@contextlib.contextmanager
+def _sigint_deferred():
+    """Hold SIGINT off for the block: a Ctrl-C (or ``timeout -s INT``) that arrives meanwhile is
+    raised as KeyboardInterrupt when the block ends. (Python runs signal handlers in the main
+    thread whichever thread the OS hands the signal to, so swapping the handler works where a
+    signal mask would not: zarr writes from its own threads.) Elsewhere than in the main thread
+    a no-op."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    got = []
+    old = signal.signal(signal.SIGINT, lambda signum, frame: got.append(signum))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+        if got:
+            if callable(old):
+                old(signal.SIGINT, None)  # the default handler raises KeyboardInterrupt
+            elif old == signal.SIG_DFL:
+                raise KeyboardInterrupt

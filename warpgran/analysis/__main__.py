@@ -65,6 +65,12 @@ def main(argv=None) -> int:
         mat = C.make_material(cfg.material) if C.engine_of(cfg) == "dem" else None
     except ParameterError as exc:
         raise SystemExit(str(exc)) from None
+    from ..store import RunStore
+
+    rs = RunStore.open(store, mode="r+")
+    if rs.attrs.get("status") != "complete" and rs.repair():
+        print(f"note: {store} had arrays of unequal length (a writer killed mid-flush); cut to the "
+              f"{rs.n_time} rows all of them hold", file=sys.stderr)
     metrics = run_analysis(name, out, store, cfg, mat)
     with open(os.path.join(out, "metrics.json"), "w") as fh:
         json.dump({"analysis": name, "params": params, "run_dir": os.path.abspath(a.run_dir), **metrics}, fh,

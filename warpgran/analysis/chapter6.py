@@ -170,7 +170,7 @@ def phase_diagram(run_dir, store_path, cfg, mat) -> dict:
     style = {"accelerated": dict(marker="s", mfc="none", mec="k"), "uniform": dict(marker="s", mfc="k", mec="k"),
              "stopped": dict(marker="+", color="k"), "mixed": dict(marker="x", color="0.5"),
              "undecided": dict(marker="s", mfc="0.7", mec="0.7")}
-    fig, ax = plt.subplots(figsize=(5.5, 4.5))
+    fig, ax = plt.subplots(figsize=(6.8, 4.5))
     for b, st in style.items():
         pts = [(p["sin_theta"], p["rho"]) for p in table if p["behaviour"] == b]
         if pts:
@@ -178,8 +178,11 @@ def phase_diagram(run_dir, store_path, cfg, mat) -> dict:
             ax.plot(xs, ys, ls="none", ms=8, label=b, **st)
     ax.set_xlabel(r"$\sin\theta$")
     ax.set_ylabel(r"$\bar\rho = N/L$")
-    ax.legend(frameon=False, loc="best")
-    ax.set_title("figure 6.3 (L = %.4g)" % ds.attrs["L"])
+    ax.legend(frameon=False, loc="upper left", bbox_to_anchor=(1.02, 1.0))
+    t_last = float(ds["time"].values[-1])
+    t_plan = float(ds.attrs.get("t_end", t_last))
+    reached = "" if t_last >= t_plan - 1e-9 or ds.attrs.get("stopped_early_at") else f", run to t = {t_last:.0f} of {t_plan:.0f}"
+    ax.set_title("figure 6.3 (L = %.4g%s)" % (ds.attrs["L"], reached))
     fig.tight_layout()
     fig.savefig(os.path.join(run_dir, "phase_diagram.png"), dpi=120)
     plt.close(fig)
@@ -229,7 +232,7 @@ def clustering(run_dir, store_path, cfg, mat) -> dict:
     if snap_t.size == 0:
         out.update({"order_parameter_final": float(a[-1]), "order_parameter_max": float(a.max()),
                     "onset_time": t_on, "onset_threshold": thr})
-        return _batch_onsets(out, onsets)
+        return _batch_onsets(out, onsets, t, a_all)
     wanted = [0.0, 0.3 * t[-1], t[-1]]
     idx = [int(np.argmin(np.abs(snap_t - w))) for w in wanted]
     fig, axes = plt.subplots(2 * len(idx), 1, figsize=(10, 2.2 * len(idx)),
@@ -248,12 +251,22 @@ def clustering(run_dir, store_path, cfg, mat) -> dict:
     plt.close(fig)
     out.update({"order_parameter_final": float(a[-1]), "order_parameter_max": float(a.max()),
                 "onset_time": t_on, "onset_threshold": thr})
-    return _batch_onsets(out, onsets)
+    return _batch_onsets(out, onsets, t, a_all)
 
 
-def _batch_onsets(out: dict, onsets) -> dict:
-    """For a batch of seeds: every replica's onset time, their median and range."""
+#: fixed threshold of A(t) for comparing the onsets of a batch (uniform flow: A ~ 0.06 at
+#: L = 1002; one cluster: A ~ 0.55): unlike the half-way rule it does not depend on how far
+#: each run got
+BATCH_ONSET_A = 0.3
+
+
+def _batch_onsets(out: dict, onsets, t, a_all) -> dict:
+    """For a batch of seeds: every replica's onset time (half-way rule, and A > BATCH_ONSET_A),
+    their median and range."""
     if len(onsets) > 1:
+        fixed = [onset_time(t, a_all[:, r], threshold=BATCH_ONSET_A)[0] for r in range(a_all.shape[1])]
+        out["onset_times_at_fixed_A"] = fixed
+        out["onset_fixed_A"] = BATCH_ONSET_A
         times = [o[0] for o in onsets]
         got = np.array([x for x in times if x is not None], float)
         out.update({
