@@ -6,7 +6,7 @@
 #                long slope), then the phase diagram with the fastest fused kernel, cut at PD_S s
 #   MODE=phase   resume the phase diagram (from /tmp/phase if this machine still has it, else
 #                from the carried phase.tgz), cut at PD_S s
-#   MODE=cluster the long slope, 8 seeds as replicas on the lane kernel (figure 6.4's onset), CL_S s
+#   MODE=cluster the long slope, 8 seeds as replicas (graph path; CLPATH="run.path=fused run.fused=lane" to try the lane kernel), CL_S s
 # Brings back $OUT/s6/* (logs, JSON) and $OUT/phase.tgz / $OUT/cluster.tgz (run dirs).
 set -uo pipefail
 SECONDS=0
@@ -79,7 +79,7 @@ if [ "$MODE" = cluster ]; then
     TE=5000
     if [ -n "${LSPS:-}" ] && [ "$LSPS" -gt 0 ]; then TE=$(( (560 - SECONDS) * LSPS / 10000 * 85 / 100 )); [ $TE -gt 5000 ] && TE=5000; fi
     echo "clustering batch to t = $TE" | tee -a $S/cluster.log
-    ARGS="+experiment=clustering scale=thesis run.t_end=$TE run.replicas=8 ${CLPATH:-run.path=fused run.fused=lane} run.block=1000 output.snapshot_every=0 experiment.analysis=none"
+    ARGS="+experiment=clustering scale=thesis run.t_end=$TE run.replicas=8 ${CLPATH:-run.path=graph} run.block=1000 output.snapshot_every=0 experiment.analysis=none"
   fi
   T0=$SECONDS
   CL=${CL_S:-$((560 - SECONDS))}
