@@ -1,6 +1,6 @@
 # @package _global_
 # Section 6.3, figure 6.6 (a)-(e): shorter slopes and higher densities are more stable.
-# One run per variant (variant=a..e); the five as a sweep:
+# One run per variant (variant=a..e, and d075: (d) at its caption's rho = 0.75, N = 376); the five as a sweep:
 #   python -m warpgran --multirun +experiment=clustering_variants sweep=clustering_variants
 defaults:
   - /variant: a
@@ -10,7 +10,7 @@ defaults:
 
 experiment:
   name: clustering_variants
-  description: the clustering diagram for (N, L) = (500, 501), (250, 250.5), (1000, 501), (501, 501), and (501, 501) from an inhomogeneous start
+  description: "the clustering diagram for (N, L) = (500, 501), (250, 250.5), (1000, 501), (501, 501) (or d075: (376, 501)), and (501, 501) from an inhomogeneous start"
   thesis: section 6.3, figure 6.6
   analysis: clustering
 
