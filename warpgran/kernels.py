@@ -729,27 +729,41 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
 
     # Gear and Verlet are written once as functions of one disk's values; the plain and the
     # fused kernels call the same functions, so fused and unfused steps are bit-identical.
+    vec6 = wp.types.vector(length=6, dtype=real)
+
     @func
-    def gear_predicted(xi: vec2, vi: vec2, ai: vec2, bi: vec2, wi: real, ali: real, bti: real, dt: real,
+    def gear_coefs(dt: real):
+        """The Gear step's constants (dt, dt^2/2, dt^3/6, dt^2/12, 5 dt/12, 1/dt), computed once
+        per launch by the fused kernels instead of once per disk and step (the same expressions:
+        the same bits)."""
+        return vec6(dt, real(0.5) * dt * dt, dt * dt * dt / real(6.0), dt * dt / real(12.0),
+                    real(5.0) * dt / real(12.0), real(1.0) / dt)
+
+    @func
+    def gear_predicted(xi: vec2, vi: vec2, ai: vec2, bi: vec2, wi: real, ali: real, bti: real, gc: vec6,
                        L: real, Ly: real):
-        """Gear predictor (Taylor/Pascal triangle) for (x, v, a, b = da/dt) and (omega, alpha, alpha')."""
-        h2 = real(0.5) * dt * dt
-        h3 = dt * dt * dt / real(6.0)
+        """Gear predictor (Taylor/Pascal triangle) for (x, v, a, b = da/dt) and (omega, alpha, alpha');
+        gc = gear_coefs(dt)."""
+        dt = gc[0]
+        h2 = gc[1]
+        h3 = gc[2]
         xp = wrap_position(xi + dt * vi + h2 * ai + h3 * bi, L, Ly)
         return xp, vi + dt * ai + h2 * bi, ai + dt * bi, wi + dt * ali + h2 * bti, ali + dt * bti
 
     @func
     def gear_corrected(fi: vec2, taui: real, inv_m: real, inv_i: real, g: vec2, xi: vec2, vi: vec2, ai: vec2,
-                       bi: vec2, wi: real, ali: real, bti: real, dt: real, L: real, Ly: real):
+                       bi: vec2, wi: real, ali: real, bti: real, gc: vec6, L: real, Ly: real):
         """Gear corrector, 4 values for a second-order equation (third order, section 6.1): with
-        D = (a_c - a_p) dt^2/2 in scaled variables, r_k += c_k D, c = (1/6, 5/6, 1, 1/3)."""
+        D = (a_c - a_p) dt^2/2 in scaled variables, r_k += c_k D, c = (1/6, 5/6, 1, 1/3);
+        gc = gear_coefs(dt)."""
         ac = accel(fi, inv_m, g)
         da = ac - ai
-        c1 = real(5.0) * dt / real(12.0)
-        xc = wrap_position(xi + (dt * dt / real(12.0)) * da, L, Ly)
+        c1 = gc[4]
+        inv_dt = gc[5]
+        xc = wrap_position(xi + gc[3] * da, L, Ly)
         alc = taui * inv_i
         dal = alc - ali
-        return xc, vi + c1 * da, ac, bi + da * (real(1.0) / dt), wi + c1 * dal, alc, bti + dal * (real(1.0) / dt)
+        return xc, vi + c1 * da, ac, bi + da * inv_dt, wi + c1 * dal, alc, bti + dal * inv_dt
 
     @kernel
     def gear_predict(
@@ -768,7 +782,7 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
         beta3: wp.array(dtype=real),
     ):
         i = wp.tid()
-        xp, vp, ap, wpr, alp = gear_predicted(x[i], v[i], a[i], b[i], w[i], alpha[i], beta3[i], dt, L, Ly)
+        xp, vp, ap, wpr, alp = gear_predicted(x[i], v[i], a[i], b[i], w[i], alpha[i], beta3[i], gear_coefs(dt), L, Ly)
         x[i] = xp
         moved(xp, x_ref[i], L, Ly, half_skin, flag)
         v[i] = vp
@@ -802,9 +816,10 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
         step: wp.array(dtype=wp.int64),
     ):
         i = wp.tid()
+        gcoef = gear_coefs(dt)
         xc, vc, ac, bc, wc, alc, btc = gear_corrected(
             f[i], tau[i], inv_mass[i], inv_inertia[i], rep_g[replica[i]], x[i], v[i], a[i], b[i], w[i], alpha[i],
-            beta3[i], dt, L, Ly,
+            beta3[i], gcoef, L, Ly,
         )
         x[i] = xc
         v[i] = vc
@@ -848,12 +863,13 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
     ):
         """gear_correct of this step followed by gear_predict of the next, in one pass."""
         i = wp.tid()
+        gcoef = gear_coefs(dt)
         xc, vc, ac, bc, wc, alc, btc = gear_corrected(
             f[i], tau[i], inv_mass[i], inv_inertia[i], rep_g[replica[i]], x[i], v[i], a[i], b[i], w[i], alpha[i],
-            beta3[i], dt, L, Ly,
+            beta3[i], gcoef, L, Ly,
         )
         obs_energy[i] = obs_energy[i] + wp.float64(energy(mass[i], inertia[i], vc, wc))
-        xp, vp, ap, wpr, alp = gear_predicted(xc, vc, ac, bc, wc, alc, btc, dt, L, Ly)
+        xp, vp, ap, wpr, alp = gear_predicted(xc, vc, ac, bc, wc, alc, btc, gcoef, L, Ly)
         x[i] = xp
         moved(xp, x_ref[i], L, Ly, half_skin, flag)
         v[i] = vp
@@ -1034,8 +1050,10 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
         kinetic_energy=kinetic_energy,
         contact_probe=contact_probe,
         funcs=dict(
-            min_image=min_image, wrap_position=wrap_position, disk_forces=disk_forces, contact_sum=contact_sum, accel=accel, energy=energy,
-            gear_predicted=gear_predicted, gear_corrected=gear_corrected, verlet_half_kick=verlet_half_kick,
+            min_image=min_image, wrap_position=wrap_position, disk_forces=disk_forces, contact_sum=contact_sum,
+            accel=accel, energy=energy,
+            gear_predicted=gear_predicted, gear_corrected=gear_corrected, gear_coefs=gear_coefs,
+            verlet_half_kick=verlet_half_kick,
             ab2_updated=ab2_updated,
         ),
     )
@@ -1098,6 +1116,7 @@ def get_fused(precision: str, tangential: bool, floor: str, sliding: str, integr
     min_image, wrap_position, disk_forces = F["min_image"], F["wrap_position"], F["disk_forces"]
     accel, energy = F["accel"], F["energy"]
     gear_predicted, gear_corrected, verlet_half_kick = F["gear_predicted"], F["gear_corrected"], F["verlet_half_kick"]
+    gear_coefs = F["gear_coefs"]
     ab2_updated = F["ab2_updated"]
     GEAR = integrator == "gear3"
     SPIN = bool(tangential)  # as in get_kernels: no torque without the tangential force
@@ -1211,13 +1230,14 @@ def get_fused(precision: str, tangential: bool, floor: str, sliding: str, integr
         pending = global_flag[0]  # a rebuild asked for by the per-disk kernels (or the host)
         half_skin = real(0.5) * skin
         g = rep_g[rep]
+        gcoef = gear_coefs(dt)  # once per launch, not per disk and step
         for s in range(nsteps):
             gstep = step0 + wp.int64(s)
             par = int(gstep % wp.int64(2))
             if s == 0:
                 if wp.static(GEAR):
                     for i in range(lo + lane, hi, B):
-                        xp, vp, ap, wpr, alp = gear_predicted(x[i], v[i], a[i], b[i], w[i], alpha[i], beta3[i], dt,
+                        xp, vp, ap, wpr, alp = gear_predicted(x[i], v[i], a[i], b[i], w[i], alpha[i], beta3[i], gcoef,
                                                               L, Ly)
                         x[i] = xp
                         request_rebuild(xp, x_ref[i], L, Ly, half_skin, rep_flag, rep, gstep)
@@ -1260,7 +1280,7 @@ def get_fused(precision: str, tangential: bool, floor: str, sliding: str, integr
                 if wp.static(GEAR):
                     xc, vc, ac, bc, wc, alc, btc = gear_corrected(
                         f[i], tau[i], inv_mass[i], inv_inertia[i], g, x[i], v[i], a[i], b[i], w[i], alpha[i],
-                        beta3[i], dt, L, Ly,
+                        beta3[i], gcoef, L, Ly,
                     )
                     obs_energy[i] = obs_energy[i] + wp.float64(energy(mass[i], inertia[i], vc, wc))
                     if last:
@@ -1272,7 +1292,7 @@ def get_fused(precision: str, tangential: bool, floor: str, sliding: str, integr
                         if wp.static(SPIN):
                             alpha[i] = alc
                     else:
-                        xp, vp, ap, wpr, alp = gear_predicted(xc, vc, ac, bc, wc, alc, btc, dt, L, Ly)
+                        xp, vp, ap, wpr, alp = gear_predicted(xc, vc, ac, bc, wc, alc, btc, gcoef, L, Ly)
                         x[i] = xp
                         request_rebuild(xp, x_ref[i], L, Ly, half_skin, rep_flag, rep, due)
                         v[i] = vp
@@ -1367,6 +1387,7 @@ def get_fused_lanes(precision: str, tangential: bool, floor: str, sliding: str, 
     min_image, wrap_position, contact_sum = F["min_image"], F["wrap_position"], F["contact_sum"]
     accel, energy = F["accel"], F["energy"]
     gear_predicted, gear_corrected, verlet_half_kick = F["gear_predicted"], F["gear_corrected"], F["verlet_half_kick"]
+    gear_coefs = F["gear_coefs"]
     ab2_updated = F["ab2_updated"]
     GEAR = integrator == "gear3"
     SPIN = bool(tangential)
@@ -1443,7 +1464,8 @@ def get_fused_lanes(precision: str, tangential: bool, floor: str, sliding: str, 
         base = int(gstep % wp.int64(2)) * n
         half = half_skin
         if wp.static(GEAR):
-            xp, vp, ap, wpr, alp = gear_predicted(x[i], v[i], a[i], b[i], w[i], alpha[i], beta3[i], dt, L, Ly)
+            xp, vp, ap, wpr, alp = gear_predicted(x[i], v[i], a[i], b[i], w[i], alpha[i], beta3[i], gear_coefs(dt),
+                                                  L, Ly)
             x[i] = xp
             request(xp, x_ref[i], L, Ly, half, rep_flag, rep, gstep)
             v[i] = vp
@@ -1574,6 +1596,7 @@ def get_fused_lanes(precision: str, tangential: bool, floor: str, sliding: str, 
         fi = f[i]
         ti = tau[i]
         builds = wp.int64(0)
+        gcoef = gear_coefs(dt)
         for s in range(nsteps):
             gstep = step0 + wp.int64(s)
             par = int(gstep % wp.int64(2))
@@ -1606,7 +1629,7 @@ def get_fused_lanes(precision: str, tangential: bool, floor: str, sliding: str, 
                     acc_bfl = acc_bfl + wp.int64(b_fl)
                 if wp.static(GEAR):
                     xc, vc, ac, bc, wc, alc, btc = gear_corrected(fi, ti, inv_m, inv_i, g, xi, vi, ai, bi, wi, ali,
-                                                                  bti, dt, L, Ly)
+                                                                  bti, gcoef, L, Ly)
                     acc_e = acc_e + wp.float64(energy(mi, ii, vc, wc))
                     if last:
                         xi = xc
@@ -1617,7 +1640,7 @@ def get_fused_lanes(precision: str, tangential: bool, floor: str, sliding: str, 
                         if wp.static(SPIN):
                             ali = alc
                     else:
-                        xp, vp, ap, wpr, alp = gear_predicted(xc, vc, ac, bc, wc, alc, btc, dt, L, Ly)
+                        xp, vp, ap, wpr, alp = gear_predicted(xc, vc, ac, bc, wc, alc, btc, gcoef, L, Ly)
                         xi = xp
                         request(xp, xref, L, Ly, half_skin, rep_flag, rep, due)
                         vi = vp
