@@ -109,6 +109,22 @@ def test_clustering_ci_writes_its_figures(tmp_path):
         assert (d / fig).stat().st_size > 1000
 
 
+def test_batch_onsets_on_synthetic_traces():
+    """Per-replica onsets of a batch: a cluster growing from t = 400, one from t = 700, one that
+    never forms; the fixed-A onset is where A first stays above 0.3."""
+    from warpgran.analysis.chapter6 import BATCH_ONSET_A, _batch_onsets
+
+    t = np.arange(0.0, 1000.0, 1.0)
+    ramp = lambda t0: np.clip(0.06 + (t - t0) / 300.0, 0.06, 0.6)  # noqa: E731
+    a_all = np.stack([ramp(400.0), ramp(700.0), np.full(t.size, 0.06)], axis=1)
+    onsets = [onset_time(t, a_all[:, r]) for r in range(3)]
+    out = _batch_onsets({}, onsets, t, a_all)
+    assert BATCH_ONSET_A == 0.3
+    assert out["onset_times_at_fixed_A"] == [473.0, 773.0, None]  # 0.06 + (t - t0)/300 > 0.3
+    assert out["replicas_clustered"] == 2 and out["onset_times"][2] is None
+    assert out["onset_time_range"][0] < out["onset_time_range"][1]
+
+
 def test_clustering_batch_of_seeds_reports_every_onset(tmp_path):
     """A batch of seeds (run.replicas) on the lane kernel (one step per launch on the CPU) without
     snapshots: the analysis reports one onset per replica and their spread."""

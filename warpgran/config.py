@@ -317,6 +317,9 @@ def build(cfg):
         raise ParameterError(f"run.path = {run.path!r} is invalid: allowed auto, graph, fused")
     if str(run.get("fused", "auto")) not in ("auto", "lane", "loop"):
         raise ParameterError(f"run.fused = {run.fused!r} is invalid: allowed auto, lane, loop")
+    fb = run.get("fused_block")
+    if fb is not None and not (int(fb) == fb and int(fb) % 32 == 0 and 32 <= int(fb) <= 1024):
+        raise ParameterError(f"run.fused_block = {fb!r} is invalid: allowed null or a multiple of 32 from 32 to 1024")
     if run.stop_when not in ("none", "phase_decided"):
         raise ParameterError(f"run.stop_when = {run.stop_when!r} is invalid: allowed none, phase_decided")
     if out.progress not in ("auto", "bar", "log", "none"):

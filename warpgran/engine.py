@@ -244,13 +244,11 @@ class Simulation:
                 self.pub_w = wp.zeros(2 * n, dtype=self.k.real, device=self.device)
                 self.kl = K.get_fused_lanes(self.precision, self.tangential, self.scene.floor.kind, self.sliding,
                                             self.integrator, int(fused_block))
-            elif self.device.is_cuda:
-                self.fused_lanes = int(min(self.FUSED_MAX_B, 32 * math.ceil(n_max / 32)))
             else:
-                self.fused_lanes = 1
+                self.fused_lanes = int(min(self.FUSED_MAX_B, 32 * math.ceil(n_max / 32))) if self.device.is_cuda else 1
+                self.kf = K.get_fused(self.precision, self.tangential, self.scene.floor.kind, self.sliding,
+                                      self.integrator)
             self.fused_kernel = fused
-            self.kf = K.get_fused(self.precision, self.tangential, self.scene.floor.kind, self.sliding,
-                                  self.integrator)
         return path
 
     def _pack_blocks(self, counts: np.ndarray, block: int) -> None:

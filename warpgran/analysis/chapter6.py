@@ -227,12 +227,13 @@ def clustering(run_dir, store_path, cfg, mat) -> dict:
     fig.tight_layout()
     fig.savefig(os.path.join(run_dir, "order_parameter.png"), dpi=120)
     plt.close(fig)
+    out.update({"order_parameter_final": float(a[-1]), "order_parameter_max": float(a.max()),
+                "onset_time": t_on, "onset_threshold": thr})
+    out = _batch_onsets(out, onsets, t, a_all)
     # snapshots at the thesis' times (t = 0, 1500, 5000), scaled to this run's length
     snap_t = ds["snap_time"].values if "snap_time" in ds else np.zeros(0)
     if snap_t.size == 0:
-        out.update({"order_parameter_final": float(a[-1]), "order_parameter_max": float(a.max()),
-                    "onset_time": t_on, "onset_threshold": thr})
-        return _batch_onsets(out, onsets, t, a_all)
+        return out
     wanted = [0.0, 0.3 * t[-1], t[-1]]
     idx = [int(np.argmin(np.abs(snap_t - w))) for w in wanted]
     fig, axes = plt.subplots(2 * len(idx), 1, figsize=(10, 2.2 * len(idx)),
@@ -249,9 +250,7 @@ def clustering(run_dir, store_path, cfg, mat) -> dict:
     fig.tight_layout()
     fig.savefig(os.path.join(run_dir, "snapshots.png"), dpi=110)
     plt.close(fig)
-    out.update({"order_parameter_final": float(a[-1]), "order_parameter_max": float(a.max()),
-                "onset_time": t_on, "onset_threshold": thr})
-    return _batch_onsets(out, onsets, t, a_all)
+    return out
 
 
 #: fixed threshold of A(t) for comparing the onsets of a batch (uniform flow: A ~ 0.06 at
