@@ -11,9 +11,13 @@
 set -uo pipefail
 SECONDS=0
 source .devwarp/b/warp-env.sh || exit 1
+# the wheels and a run to resume come carried (.whl, outputs/gpu/*.tgz) or staged by the first call
+# into /tmp/stage (mkdir -p /tmp/stage/whl; cp -r .whl/* /tmp/stage/whl; cp outputs/gpu/*.tgz /tmp/stage)
+WHL=.whl; [ -d $WHL ] || WHL=/tmp/stage/whl
+for f in phase cluster; do [ -f outputs/gpu/$f.tgz ] || [ ! -f /tmp/stage/$f.tgz ] || { mkdir -p outputs/gpu; cp /tmp/stage/$f.tgz outputs/gpu/; }; done
 [ -d /tmp/site2/zarr ] || python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --upgrade \
-    --target /tmp/site2 .whl/*.whl || exit 1
-export PYTHONPATH=$PWD:/tmp/site2:$PWD/.whl/pure:${PYTHONPATH:-} PYTHONUNBUFFERED=1
+    --target /tmp/site2 $WHL/*.whl || exit 1
+export PYTHONPATH=$PWD:/tmp/site2:$WHL/pure:${PYTHONPATH:-} PYTHONUNBUFFERED=1
 S=$OUT/s6; mkdir -p $S
 MODE=${MODE:-full}
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader | tee -a $S/gpu.txt

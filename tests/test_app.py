@@ -126,7 +126,14 @@ def test_interrupted_run_resumes_bit_for_bit(tmp_path):
     with pytest.raises(KeyboardInterrupt):
         simulate(registry.compose("collisional_flow", over), str(cut), stop_after_rows=7)
     assert xr.open_zarr(cut / "run.zarr", consolidated=False).attrs["status"] == "interrupted"
-    simulate(registry.compose(None, [f"resume={cut}"]), "unused")
+    # the physics is fixed by the store; where and how it runs may change (a GPU run continues on the CPU)
+    with pytest.raises(ParameterError, match="material.k_n cannot change on resume.*allowed with resume=: run.device"):
+        simulate(registry.compose(None, [f"resume={cut}", "material.k_n=1e5"]), "unused")
+    m = simulate(registry.compose(None, [f"resume={cut}", "run.device=cpu", "run.fused=loop", "output.progress=none"]),
+                 "unused")
+    # a resumed run's speed is its own segment's; wall_s_total adds the segments before it
+    assert m["wall_s_total"] > m["wall_s"] > 0
+    assert m["steps_per_s"] * m["wall_s"] < 0.9 * m["steps"]  # the segment after the cut at row 7
     a = xr.open_zarr(ref / "run.zarr", consolidated=False)
     b = xr.open_zarr(cut / "run.zarr", consolidated=False)
     assert b.attrs["status"] == "complete"

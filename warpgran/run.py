@@ -140,7 +140,7 @@ def _simulate(cfg, run_dir: str, stop_after_rows: int | None = None) -> dict:
     if extend is not None and not resume:
         raise ParameterError(f"extend = {extend} is invalid without resume=RUN_DIR (it sets a resumed run's new t_end)")
     if resume:
-        run_dir, cfg = _resume_config(resume, extend)
+        run_dir, cfg = _resume_config(resume, extend, cfg.get("overrides") or [])
     cfg = C.apply_scale(cfg)
     if C.engine_of(cfg) == "event_driven":  # the inelastic hard-disk model (warpgran.event_driven)
         from .event_driven import from_config
@@ -169,9 +169,12 @@ def _simulate(cfg, run_dir: str, stop_after_rows: int | None = None) -> dict:
     store_path = os.path.join(run_dir, STORE)
     resolved = C.to_container(cfg)
 
+    wall_before, step0 = 0.0, 0  # wall time of the earlier segments of a resumed run, first step of this one
     if resume:
         ck = dict(np.load(os.path.join(run_dir, CHECKPOINT)))
         sim.restore(ck)
+        wall_before = float(json.loads(str(ck.get("_extra", "{}")) or "{}").get("wall_s_total", 0.0))
+        step0 = sim.step
         store = RunStore.open(store_path)
         n_time, n_snap = int(ck["_n_time"]), int(ck["_n_snap"])
         if extend is not None and sim.step % n_every != 0:
@@ -254,7 +257,7 @@ def _simulate(cfg, run_dir: str, stop_after_rows: int | None = None) -> dict:
             st, _, _, obs = record_row()
             record_snapshot(st, obs)
             store.flush(sim.step)
-            _save_checkpoint(run_dir, sim, store, {})
+            _save_checkpoint(run_dir, sim, store, {"wall_s_total": wall_before + sim.wall_time})
 
         phase = {**PHASE_DEFAULTS, **dict(cfg.experiment.get("params") or {})}
         e_max = np.zeros(scene.n_replicas)
@@ -285,7 +288,7 @@ def _simulate(cfg, run_dir: str, stop_after_rows: int | None = None) -> dict:
                 t_flush = now
             if now - t_ckpt >= cfg.output.checkpoint_every_s:
                 store.flush(sim.step)
-                _save_checkpoint(run_dir, sim, store, {})
+                _save_checkpoint(run_dir, sim, store, {"wall_s_total": wall_before + sim.wall_time})
                 t_flush = t_ckpt = now
             progress.update(sim.step, e_now)
             if decided:
@@ -294,12 +297,12 @@ def _simulate(cfg, run_dir: str, stop_after_rows: int | None = None) -> dict:
                 break
             if stop_after_rows is not None and rows >= stop_after_rows:
                 store.flush(sim.step)
-                _save_checkpoint(run_dir, sim, store, {})
+                _save_checkpoint(run_dir, sim, store, {"wall_s_total": wall_before + sim.wall_time})
                 raise KeyboardInterrupt(f"stopped after {rows} rows (test hook)")
     except KeyboardInterrupt:
         progress.close()
         store.flush(sim.step)
-        _save_checkpoint(run_dir, sim, store, {})
+        _save_checkpoint(run_dir, sim, store, {"wall_s_total": wall_before + sim.wall_time})
         store.set_status("interrupted", f"interrupted at step {sim.step}; resume with resume={run_dir}")
         raise
     except SimulationError as exc:
@@ -319,14 +322,17 @@ def _simulate(cfg, run_dir: str, stop_after_rows: int | None = None) -> dict:
         ) from exc
     progress.close()
     store.flush(sim.step)
-    _save_checkpoint(run_dir, sim, store, {})
+    _save_checkpoint(run_dir, sim, store, {"wall_s_total": wall_before + sim.wall_time})
     wall = sim.wall_time
 
     from .analysis import run_analysis
 
     metrics = run_analysis(cfg.experiment.analysis, run_dir, store_path, cfg, mat)
-    metrics.update({"steps": sim.step, "wall_s": wall, "steps_per_s": sim.step / wall if wall > 0 else float("nan"),
-                    "status": "complete"})
+    # a resumed run: wall_s and steps_per_s are this segment's, wall_s_total sums every segment up to
+    # its last checkpoint (a segment killed by SIGKILL counts up to its last checkpoint)
+    metrics.update({"steps": sim.step, "wall_s": wall,
+                    "steps_per_s": (sim.step - step0) / wall if wall > 0 else float("nan"),
+                    "wall_s_total": wall_before + wall, "status": "complete"})
     if hasattr(sim, "report"):  # event-driven: events, events/s, collapse episodes
         metrics.update(sim.report())
     store.set_attrs(metrics=metrics)
@@ -336,9 +342,36 @@ def _simulate(cfg, run_dir: str, stop_after_rows: int | None = None) -> dict:
     return metrics
 
 
-def _resume_config(path: str, extend: float | None = None):
-    """(run_dir, config) of the run to resume, from its store (not from the command line; only
-    ``extend`` changes it: the new t_end, which lets a complete run continue)."""
+# what a resumed run may change: where and how it runs, not its physics (a checkpoint from the GPU
+# continues on the CPU and back; the trajectory then differs in round-off only)
+RESUME_SETTABLE = ("run.device", "run.fused", "run.fused_block", "output.progress", "output.log_every_s",
+                   "output.flush_every_s", "output.checkpoint_every_s")
+
+
+def _resume_settings(overrides) -> list[str]:
+    """The command line's ``key=value`` overrides that a ``resume=`` run applies; any other key
+    (the physics, the scene, the output cadence) is fixed by the store and refused by name."""
+    over = [o for o in overrides if not o.startswith("hydra")]
+    if not any(o.startswith("resume=") for o in over):
+        return []  # a sweep job continued by the launcher: its overrides are the stored ones
+    keep = []
+    for item in over:
+        key = item.split("=", 1)[0].lstrip("+~")
+        if key in ("resume", "extend"):
+            continue
+        if key not in RESUME_SETTABLE:
+            raise ParameterError(
+                f"{key} cannot change on resume (the run's store fixes it); allowed with resume=: "
+                f"{', '.join(RESUME_SETTABLE)}, extend")
+        keep.append(item.lstrip("+~"))
+    return keep
+
+
+def _resume_config(path: str, extend: float | None = None, overrides=()):
+    """(run_dir, config) of the run to resume, from its store (not from the command line): only
+    ``extend`` (the new t_end, which lets a complete run continue) and the command line's
+    ``overrides`` of the keys in RESUME_SETTABLE (``run.device=cpu`` continues a GPU run on the
+    CPU) change it."""
     from omegaconf import OmegaConf
 
     run_dir = path[:-len(STORE)].rstrip("/") if path.rstrip("/").endswith(STORE) else path
@@ -351,6 +384,7 @@ def _resume_config(path: str, extend: float | None = None):
         raise ParameterError(f"resume = {path!r} is invalid: {exc}") from None
     if not os.path.exists(os.path.join(run_dir, CHECKPOINT)):
         raise ParameterError(f"resume = {path!r} is invalid: it has no {CHECKPOINT} to continue from")
+    settings = _resume_settings(overrides)
     cfg = OmegaConf.create(store.attrs["config"])
     t_old = float(cfg.run.t_end)
     if extend is not None:
@@ -364,5 +398,9 @@ def _resume_config(path: str, extend: float | None = None):
             f"run.t_end={float(extend)}"]
     elif store.attrs.get("status") == "complete":
         raise ParameterError(f"resume = {path!r} is invalid: that run is already complete (extend=T continues it to t = T)")
+    for item in settings:  # recorded as command-line overrides too, so that the scale's preset does not undo them
+        key, value = item.split("=", 1)
+        OmegaConf.update(cfg, key, OmegaConf.select(OmegaConf.from_dotlist([item]), key), merge=False)
+        cfg.overrides = [o for o in (cfg.get("overrides") or []) if not o.startswith(key + "=")] + [item]
     cfg.resume = None
     return run_dir, cfg
