@@ -55,6 +55,76 @@ def floor_partner(k):
     return -3 - k
 
 
+# ------------------------------------------------------------ raw array access
+# ``arr[i]`` in a Warp kernel wraps negative indices (i < 0: i += shape) and multiplies by the
+# array's runtime stride: three or four integer instructions and a stride load per access, which
+# the compiler cannot hoist out of the step loops (measured on the CPU: the collisional scene's
+# fused loop kernel 13% faster with these in the contact loop alone). Every array the kernels
+# index this way is contiguous and allocated by warpgran.engine (Simulation asserts it), and
+# no index is negative, so a plain ``data[i]`` reads and writes the same element: the same bits.
+# (the return types must be spelt out: Warp reads them from the stub's source)
+@wp.func_native("return arr.data[i];")
+def ld_vec2d(arr: wp.array(dtype=wp.vec2d), i: int) -> wp.vec2d: ...
+
+
+@wp.func_native("arr.data[i] = value;")
+def st_vec2d(arr: wp.array(dtype=wp.vec2d), i: int, value: wp.vec2d): ...
+
+
+@wp.func_native("return arr.data[i];")
+def ld_vec2f(arr: wp.array(dtype=wp.vec2f), i: int) -> wp.vec2f: ...
+
+
+@wp.func_native("arr.data[i] = value;")
+def st_vec2f(arr: wp.array(dtype=wp.vec2f), i: int, value: wp.vec2f): ...
+
+
+@wp.func_native("return arr.data[i];")
+def ld_f64(arr: wp.array(dtype=wp.float64), i: int) -> wp.float64: ...
+
+
+@wp.func_native("arr.data[i] = value;")
+def st_f64(arr: wp.array(dtype=wp.float64), i: int, value: wp.float64): ...
+
+
+@wp.func_native("return arr.data[i];")
+def ld_f32(arr: wp.array(dtype=wp.float32), i: int) -> wp.float32: ...
+
+
+@wp.func_native("arr.data[i] = value;")
+def st_f32(arr: wp.array(dtype=wp.float32), i: int, value: wp.float32): ...
+
+
+@wp.func_native("return arr.data[i];")
+def ld_i32(arr: wp.array(dtype=wp.int32), i: int) -> wp.int32: ...
+
+
+@wp.func_native("arr.data[i] = value;")
+def st_i32(arr: wp.array(dtype=wp.int32), i: int, value: wp.int32): ...
+
+
+@wp.func_native("return arr.data[i];")
+def ld_i64(arr: wp.array(dtype=wp.int64), i: int) -> wp.int64: ...
+
+
+@wp.func_native("arr.data[i] = value;")
+def st_i64(arr: wp.array(dtype=wp.int64), i: int, value: wp.int64): ...
+
+
+_ACCESS = {name: (globals()["ld_" + name], globals()["st_" + name]) for name in ("vec2d", "vec2f", "f64", "f32", "i32", "i64")}
+
+
+def accessors(precision: str) -> dict:
+    """ld_X(arr, i) / st_X(arr, i, value) for X = v (vec2 of the precision), r (its real),
+    i (int32), l (int64), d (float64)."""
+    f64 = precision == "float64"
+    out = {}
+    for key, name in (("v", "vec2d" if f64 else "vec2f"), ("r", "f64" if f64 else "f32"), ("i", "i32"),
+                      ("l", "i64"), ("d", "f64")):
+        out["ld_" + key], out["st_" + key] = _ACCESS[name]
+    return out
+
+
 @dataclasses.dataclass(frozen=True)
 class KernelSet:
     real: type
@@ -101,6 +171,9 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
     kernel = functools.partial(wp.kernel, module=mod, enable_backward=False)
     func = functools.partial(wp.func, module=mod)
     ZERO = real(0.0)
+    acc = accessors(precision)
+    ld_v, ld_r, ld_i, ld_l, ld_d = acc["ld_v"], acc["ld_r"], acc["ld_i"], acc["ld_l"], acc["ld_d"]
+    st_v, st_r, st_i, st_l, st_d = acc["st_v"], acc["st_r"], acc["st_i"], acc["st_l"], acc["st_d"]
 
     # ------------------------------------------------------------------ geometry
     @func
@@ -223,7 +296,7 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
         flag: wp.array(dtype=wp.int32),
     ):
         i = wp.tid()
-        moved(x[i], x_ref[i], L, Ly, half_skin, flag)
+        moved(ld_v(x, i), ld_v(x_ref, i), L, Ly, half_skin, flag)
 
     @kernel
     def clear_cells(cell_count: wp.array(dtype=wp.int32)):
@@ -317,10 +390,10 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
         found = int(0)
         ut = real(0.0)
         for s in range(n_old):
-            if c_partner[old + s] == code:
+            if ld_i(c_partner, old + s) == code:
                 found = 1
                 if wp.static(TANG):
-                    ut = c_ut[old + s]
+                    ut = ld_r(c_ut, old + s)
                 break
         return found, ut
 
@@ -339,9 +412,9 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
         """Write a contact into the new slots; flag an overflow (never drop silently). Returns
         the new slot count."""
         if n_new < K:
-            c_partner[new + n_new] = code
+            st_i(c_partner, new + n_new, code)
             if wp.static(TANG):
-                c_ut[new + n_new] = ut
+                st_r(c_ut, new + n_new, ut)
             return n_new + 1
         wp.atomic_add(errors, ERR_CONTACT_OVERFLOW, 1)
         errors[N_ERRORS + ERR_CONTACT_OVERFLOW] = i
@@ -394,7 +467,7 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
         n_all = radius.shape[0]
         old = (par * n_all + i) * K
         new = ((1 - par) * n_all + i) * K
-        n_old = c_count[par * n_all + i]
+        n_old = ld_i(c_count, par * n_all + i)
         fi = vec2(ZERO, ZERO)
         ti = real(0.0)
         n_new = int(0)
@@ -402,10 +475,10 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
         n_fl = int(0)
         began_pp = int(0)
         began_fl = int(0)
-        for q in range(nbr_count[i]):
-            j = nbr[i * max_nbr + q]
-            d = min_image(xi - x[base + j], L, Ly)
-            rj = radius[j]
+        for q in range(ld_i(nbr_count, i)):
+            j = ld_i(nbr, i * max_nbr + q)
+            d = min_image(xi - ld_v(x, base + j), L, Ly)
+            rj = ld_r(radius, j)
             rs = ri + rj
             d2 = wp.dot(d, d)
             if d2 < rs * rs:
@@ -415,14 +488,14 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
                     continue
                 dist = wp.sqrt(d2)
                 nrm = d / dist
-                mj = mass[j]
+                mj = ld_r(mass, j)
                 m2 = real(2.0) * (mi * mj) / (mi + mj)
                 found, ut = slot_lookup(c_partner, c_ut, old, n_old, j)
                 delta = rs - dist
                 ai = ri - real(0.5) * delta
                 aj = rj - real(0.5) * delta
                 fc, ft, ut_new = contact_law(
-                    nrm, delta, vi - v[base + j], ai * wi + aj * w[base + j], m2,
+                    nrm, delta, vi - ld_v(v, base + j), ai * wi + aj * ld_r(w, base + j), m2,
                     k_n, eta_n, k_t, eta_t, mu, ut, dt, lead,
                 )
                 fi = fi + fc
@@ -526,27 +599,27 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
     ):
         """Forces and torques on disk i into f, tau; on ``commit`` the new slot count and the
         stiffness-limit counters too (the per-disk kernel and the loop-fused kernel)."""
-        rep = replica[i]
+        rep = ld_i(replica, i)
         fi, ti, n_new, n_pp, n_fl, began_pp, began_fl = contact_sum(
-            i, par, x[i], v[i], w[i], radius[i], mass[i], rep_kn[rep], rep_etan[rep], rep_kt[rep], rep_etat[rep],
-            rep_mu[rep], radius, mass, L, Ly, floor_n, floor_spacing, floor_radius, floor_mass, dt, lead, K,
+            i, par, ld_v(x, i), ld_v(v, i), ld_r(w, i), ld_r(radius, i), ld_r(mass, i), ld_r(rep_kn, rep), ld_r(rep_etan, rep), ld_r(rep_kt, rep), ld_r(rep_etat, rep),
+            ld_r(rep_mu, rep), radius, mass, L, Ly, floor_n, floor_spacing, floor_radius, floor_mass, dt, lead, K,
             x, v, w, 0, nbr, nbr_count, max_nbr, c_partner, c_ut, c_count, errors,
         )
         n_all = x.shape[0]
-        f[i] = fi
-        tau[i] = ti
+        st_v(f, i, fi)
+        st_r(tau, i, ti)
         if commit != 0:
-            c_count[(1 - par) * n_all + i] = n_new
+            st_i(c_count, (1 - par) * n_all + i, n_new)
             if n_pp > 0:
-                obs_pp_steps[i] = obs_pp_steps[i] + wp.int64(1)
+                st_l(obs_pp_steps, i, ld_l(obs_pp_steps, i) + wp.int64(1))
             if n_fl > 0:
-                obs_fl_steps[i] = obs_fl_steps[i] + wp.int64(1)
+                st_l(obs_fl_steps, i, ld_l(obs_fl_steps, i) + wp.int64(1))
             if n_pp + n_fl >= 2:
-                obs_multi_steps[i] = obs_multi_steps[i] + wp.int64(1)
+                st_l(obs_multi_steps, i, ld_l(obs_multi_steps, i) + wp.int64(1))
             if began_pp > 0:
-                obs_pp_begun[i] = obs_pp_begun[i] + wp.int64(began_pp)
+                st_l(obs_pp_begun, i, ld_l(obs_pp_begun, i) + wp.int64(began_pp))
             if began_fl > 0:
-                obs_fl_begun[i] = obs_fl_begun[i] + wp.int64(began_fl)
+                st_l(obs_fl_begun, i, ld_l(obs_fl_begun, i) + wp.int64(began_fl))
 
     @kernel
     def eval_forces(
@@ -594,7 +667,7 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
         """Gather the contact forces and torques on disk i (eqs. 3.1-3.7) and carry u_t."""
         i = wp.tid()
         disk_forces(
-            i, int(step[0] % wp.int64(2)),
+            i, int(ld_l(step, 0) % wp.int64(2)),
             radius,
             mass,
             replica,
@@ -667,9 +740,9 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
         alpha: wp.array(dtype=real),
     ):
         i = wp.tid()
-        a[i] = accel(f[i], inv_mass[i], rep_g[replica[i]])
+        st_v(a, i, accel(ld_v(f, i), ld_r(inv_mass, i), ld_v(rep_g, ld_i(replica, i))))
         if wp.static(SPIN):
-            alpha[i] = tau[i] * inv_inertia[i]
+            st_r(alpha, i, ld_r(tau, i) * ld_r(inv_inertia, i))
 
     @func
     def ab2_updated(fi: vec2, taui: real, inv_m: real, inv_i: real, g: vec2, xi: vec2, vi: vec2, wi: real,
@@ -713,19 +786,19 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
         end of a contact the two-step formula is first order: e_n is off by about dt eta_n per
         contact (0.7% at dt = tau_c/100, e_n = 0.7; see docs/design.md)."""
         i = wp.tid()
-        xn, vn, wn, a, al = ab2_updated(f[i], tau[i], inv_mass[i], inv_inertia[i], rep_g[replica[i]], x[i], v[i],
-                                        w[i], a_prev[i], alpha_prev[i], dt, L, Ly)
-        x[i] = xn
-        moved(xn, x_ref[i], L, Ly, half_skin, flag)
-        v[i] = vn
+        xn, vn, wn, a, al = ab2_updated(ld_v(f, i), ld_r(tau, i), ld_r(inv_mass, i), ld_r(inv_inertia, i), ld_v(rep_g, ld_i(replica, i)), ld_v(x, i), ld_v(v, i),
+                                        ld_r(w, i), a_prev[i], alpha_prev[i], dt, L, Ly)
+        st_v(x, i, xn)
+        moved(xn, ld_v(x_ref, i), L, Ly, half_skin, flag)
+        st_v(v, i, vn)
         if wp.static(SPIN):
-            w[i] = wn
+            st_r(w, i, wn)
         a_prev[i] = a
         if wp.static(SPIN):
             alpha_prev[i] = al
-        obs_energy[i] = obs_energy[i] + wp.float64(energy(mass[i], inertia[i], vn, wn))
+        st_d(obs_energy, i, ld_d(obs_energy, i) + wp.float64(energy(ld_r(mass, i), ld_r(inertia, i), vn, wn)))
         if i == 0:  # the step counter advances with the last kernel of the step
-            step[0] = step[0] + wp.int64(1)
+            st_l(step, 0, ld_l(step, 0) + wp.int64(1))
 
     # Gear and Verlet are written once as functions of one disk's values; the plain and the
     # fused kernels call the same functions, so fused and unfused steps are bit-identical.
@@ -782,15 +855,15 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
         beta3: wp.array(dtype=real),
     ):
         i = wp.tid()
-        xp, vp, ap, wpr, alp = gear_predicted(x[i], v[i], a[i], b[i], w[i], alpha[i], beta3[i], gear_coefs(dt), L, Ly)
-        x[i] = xp
-        moved(xp, x_ref[i], L, Ly, half_skin, flag)
-        v[i] = vp
-        a[i] = ap
+        xp, vp, ap, wpr, alp = gear_predicted(ld_v(x, i), ld_v(v, i), ld_v(a, i), ld_v(b, i), ld_r(w, i), ld_r(alpha, i), ld_r(beta3, i), gear_coefs(dt), L, Ly)
+        st_v(x, i, xp)
+        moved(xp, ld_v(x_ref, i), L, Ly, half_skin, flag)
+        st_v(v, i, vp)
+        st_v(a, i, ap)
         if wp.static(SPIN):
-            w[i] = wpr
+            st_r(w, i, wpr)
         if wp.static(SPIN):
-            alpha[i] = alp
+            st_r(alpha, i, alp)
 
     @kernel
     def gear_correct(
@@ -818,22 +891,22 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
         i = wp.tid()
         gcoef = gear_coefs(dt)
         xc, vc, ac, bc, wc, alc, btc = gear_corrected(
-            f[i], tau[i], inv_mass[i], inv_inertia[i], rep_g[replica[i]], x[i], v[i], a[i], b[i], w[i], alpha[i],
-            beta3[i], gcoef, L, Ly,
+            ld_v(f, i), ld_r(tau, i), ld_r(inv_mass, i), ld_r(inv_inertia, i), ld_v(rep_g, ld_i(replica, i)), ld_v(x, i), ld_v(v, i), ld_v(a, i), ld_v(b, i), ld_r(w, i), ld_r(alpha, i),
+            ld_r(beta3, i), gcoef, L, Ly,
         )
-        x[i] = xc
-        v[i] = vc
-        a[i] = ac
-        b[i] = bc
+        st_v(x, i, xc)
+        st_v(v, i, vc)
+        st_v(a, i, ac)
+        st_v(b, i, bc)
         if wp.static(SPIN):
-            w[i] = wc
+            st_r(w, i, wc)
         if wp.static(SPIN):
-            alpha[i] = alc
+            st_r(alpha, i, alc)
         if wp.static(SPIN):
-            beta3[i] = btc
-        obs_energy[i] = obs_energy[i] + wp.float64(energy(mass[i], inertia[i], vc, wc))
+            st_r(beta3, i, btc)
+        st_d(obs_energy, i, ld_d(obs_energy, i) + wp.float64(energy(ld_r(mass, i), ld_r(inertia, i), vc, wc)))
         if i == 0:  # the step counter advances with the last kernel of the step
-            step[0] = step[0] + wp.int64(1)
+            st_l(step, 0, ld_l(step, 0) + wp.int64(1))
 
     @kernel
     def gear_correct_predict(
@@ -865,24 +938,24 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
         i = wp.tid()
         gcoef = gear_coefs(dt)
         xc, vc, ac, bc, wc, alc, btc = gear_corrected(
-            f[i], tau[i], inv_mass[i], inv_inertia[i], rep_g[replica[i]], x[i], v[i], a[i], b[i], w[i], alpha[i],
-            beta3[i], gcoef, L, Ly,
+            ld_v(f, i), ld_r(tau, i), ld_r(inv_mass, i), ld_r(inv_inertia, i), ld_v(rep_g, ld_i(replica, i)), ld_v(x, i), ld_v(v, i), ld_v(a, i), ld_v(b, i), ld_r(w, i), ld_r(alpha, i),
+            ld_r(beta3, i), gcoef, L, Ly,
         )
-        obs_energy[i] = obs_energy[i] + wp.float64(energy(mass[i], inertia[i], vc, wc))
+        st_d(obs_energy, i, ld_d(obs_energy, i) + wp.float64(energy(ld_r(mass, i), ld_r(inertia, i), vc, wc)))
         xp, vp, ap, wpr, alp = gear_predicted(xc, vc, ac, bc, wc, alc, btc, gcoef, L, Ly)
-        x[i] = xp
-        moved(xp, x_ref[i], L, Ly, half_skin, flag)
-        v[i] = vp
-        a[i] = ap
-        b[i] = bc
+        st_v(x, i, xp)
+        moved(xp, ld_v(x_ref, i), L, Ly, half_skin, flag)
+        st_v(v, i, vp)
+        st_v(a, i, ap)
+        st_v(b, i, bc)
         if wp.static(SPIN):
-            w[i] = wpr
+            st_r(w, i, wpr)
         if wp.static(SPIN):
-            alpha[i] = alp
+            st_r(alpha, i, alp)
         if wp.static(SPIN):
-            beta3[i] = btc
+            st_r(beta3, i, btc)
         if i == 0:  # the step counter advances with the last kernel of the step
-            step[0] = step[0] + wp.int64(1)
+            st_l(step, 0, ld_l(step, 0) + wp.int64(1))
 
     @func
     def verlet_half_kick(vi: vec2, wi: real, ai: vec2, ali: real, dt: real):
@@ -904,13 +977,13 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
     ):
         """Velocity Verlet, first half: v += a dt/2, omega += alpha dt/2, x += v dt."""
         i = wp.tid()
-        vh, wh = verlet_half_kick(v[i], w[i], a[i], alpha[i], dt)
-        v[i] = vh
+        vh, wh = verlet_half_kick(ld_v(v, i), ld_r(w, i), ld_v(a, i), ld_r(alpha, i), dt)
+        st_v(v, i, vh)
         if wp.static(SPIN):
-            w[i] = wh
-        xn = wrap_position(x[i] + dt * vh, L, Ly)
-        x[i] = xn
-        moved(xn, x_ref[i], L, Ly, half_skin, flag)
+            st_r(w, i, wh)
+        xn = wrap_position(ld_v(x, i) + dt * vh, L, Ly)
+        st_v(x, i, xn)
+        moved(xn, ld_v(x_ref, i), L, Ly, half_skin, flag)
 
     @kernel
     def verlet_kick(
@@ -933,18 +1006,18 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
         """Velocity Verlet, second half with the forces at the new positions (and half-step
         velocities, as usual in DEM): v += a' dt/2, omega += alpha' dt/2."""
         i = wp.tid()
-        an = accel(f[i], inv_mass[i], rep_g[replica[i]])
-        aln = tau[i] * inv_inertia[i]
-        vn, wn = verlet_half_kick(v[i], w[i], an, aln, dt)
-        v[i] = vn
+        an = accel(ld_v(f, i), ld_r(inv_mass, i), ld_v(rep_g, ld_i(replica, i)))
+        aln = ld_r(tau, i) * ld_r(inv_inertia, i)
+        vn, wn = verlet_half_kick(ld_v(v, i), ld_r(w, i), an, aln, dt)
+        st_v(v, i, vn)
         if wp.static(SPIN):
-            w[i] = wn
-        a[i] = an
+            st_r(w, i, wn)
+        st_v(a, i, an)
         if wp.static(SPIN):
-            alpha[i] = aln
-        obs_energy[i] = obs_energy[i] + wp.float64(energy(mass[i], inertia[i], vn, wn))
+            st_r(alpha, i, aln)
+        st_d(obs_energy, i, ld_d(obs_energy, i) + wp.float64(energy(ld_r(mass, i), ld_r(inertia, i), vn, wn)))
         if i == 0:  # the step counter advances with the last kernel of the step
-            step[0] = step[0] + wp.int64(1)
+            st_l(step, 0, ld_l(step, 0) + wp.int64(1))
 
     @kernel
     def verlet_kick_kick_drift(
@@ -972,22 +1045,22 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
     ):
         """verlet_kick of this step followed by verlet_kick_drift of the next, in one pass."""
         i = wp.tid()
-        an = accel(f[i], inv_mass[i], rep_g[replica[i]])
-        aln = tau[i] * inv_inertia[i]
-        vn, wn = verlet_half_kick(v[i], w[i], an, aln, dt)
-        a[i] = an
+        an = accel(ld_v(f, i), ld_r(inv_mass, i), ld_v(rep_g, ld_i(replica, i)))
+        aln = ld_r(tau, i) * ld_r(inv_inertia, i)
+        vn, wn = verlet_half_kick(ld_v(v, i), ld_r(w, i), an, aln, dt)
+        st_v(a, i, an)
         if wp.static(SPIN):
-            alpha[i] = aln
-        obs_energy[i] = obs_energy[i] + wp.float64(energy(mass[i], inertia[i], vn, wn))
+            st_r(alpha, i, aln)
+        st_d(obs_energy, i, ld_d(obs_energy, i) + wp.float64(energy(ld_r(mass, i), ld_r(inertia, i), vn, wn)))
         vh, wh = verlet_half_kick(vn, wn, an, aln, dt)
-        v[i] = vh
+        st_v(v, i, vh)
         if wp.static(SPIN):
-            w[i] = wh
-        xn = wrap_position(x[i] + dt * vh, L, Ly)
-        x[i] = xn
-        moved(xn, x_ref[i], L, Ly, half_skin, flag)
+            st_r(w, i, wh)
+        xn = wrap_position(ld_v(x, i) + dt * vh, L, Ly)
+        st_v(x, i, xn)
+        moved(xn, ld_v(x_ref, i), L, Ly, half_skin, flag)
         if i == 0:  # the step counter advances with the last kernel of the step
-            step[0] = step[0] + wp.int64(1)
+            st_l(step, 0, ld_l(step, 0) + wp.int64(1))
 
     @kernel
     def health_check(
@@ -1117,6 +1190,9 @@ def get_fused(precision: str, tangential: bool, floor: str, sliding: str, integr
     accel, energy = F["accel"], F["energy"]
     gear_predicted, gear_corrected, verlet_half_kick = F["gear_predicted"], F["gear_corrected"], F["verlet_half_kick"]
     gear_coefs = F["gear_coefs"]
+    acc = accessors(precision)
+    ld_v, ld_r, ld_i, ld_l, ld_d = acc["ld_v"], acc["ld_r"], acc["ld_i"], acc["ld_l"], acc["ld_d"]
+    st_v, st_r, st_i, st_l, st_d = acc["st_v"], acc["st_r"], acc["st_i"], acc["st_l"], acc["st_d"]
     ab2_updated = F["ab2_updated"]
     GEAR = integrator == "gear3"
     SPIN = bool(tangential)  # as in get_kernels: no torque without the tangential force
@@ -1132,7 +1208,7 @@ def get_fused(precision: str, tangential: bool, floor: str, sliding: str, integr
                         rep_flag: wp.array(dtype=wp.int64), rep: int, due: wp.int64):
         d = min_image(p - p_ref, L, Ly)
         if wp.dot(d, d) > half_skin * half_skin:
-            rep_flag[2 * rep + int(due % wp.int64(2))] = due
+            st_l(rep_flag, 2 * rep + int(due % wp.int64(2)), due)
 
     @func
     def rebuild_disk(i: int, lo: int, hi: int, x: wp.array(dtype=vec2), radius: wp.array(dtype=real),
@@ -1140,23 +1216,23 @@ def get_fused(precision: str, tangential: bool, floor: str, sliding: str, integr
                      nbr_count: wp.array(dtype=wp.int32), x_ref: wp.array(dtype=vec2),
                      errors: wp.array(dtype=wp.int32)):
         """Verlet list of disk i: every disk j of its replica with |r_ij| < r_i + r_j + skin."""
-        p = x[i]
-        ri = radius[i]
+        p = ld_v(x, i)
+        ri = ld_r(radius, i)
         count = int(0)
         for j in range(lo, hi):
             if j != i:
-                d = min_image(p - x[j], L, Ly)
-                rl = ri + radius[j] + skin
+                d = min_image(p - ld_v(x, j), L, Ly)
+                rl = ri + ld_r(radius, j) + skin
                 if wp.dot(d, d) < rl * rl:
                     if count < max_nbr:
-                        nbr[i * max_nbr + count] = j
+                        st_i(nbr, i * max_nbr + count, j)
                     count += 1
         if count > max_nbr:
             wp.atomic_add(errors, ERR_NEIGHBOR_OVERFLOW, 1)
             errors[N_ERRORS + ERR_NEIGHBOR_OVERFLOW] = i
             count = max_nbr
-        nbr_count[i] = count
-        x_ref[i] = p
+        st_i(nbr_count, i, count)
+        st_v(x_ref, i, p)
 
     @kernel
     def fused_steps(
@@ -1222,14 +1298,14 @@ def get_fused(precision: str, tangential: bool, floor: str, sliding: str, integr
         next step unless last); AB2: [rebuild?] forces, update; Verlet: kick-drift (first),
         then [rebuild?] forces, kick (+ kick-drift unless last)."""
         rep, lane = wp.tid()
-        if active[rep] == 0:
+        if ld_i(active, rep) == 0:
             return
-        lo = rep_start[rep]
-        hi = rep_start[rep + 1]
-        step0 = step[0]
+        lo = ld_i(rep_start, rep)
+        hi = ld_i(rep_start, rep + 1)
+        step0 = ld_l(step, 0)
         pending = global_flag[0]  # a rebuild asked for by the per-disk kernels (or the host)
         half_skin = real(0.5) * skin
-        g = rep_g[rep]
+        g = ld_v(rep_g, rep)
         gcoef = gear_coefs(dt)  # once per launch, not per disk and step
         for s in range(nsteps):
             gstep = step0 + wp.int64(s)
@@ -1237,30 +1313,30 @@ def get_fused(precision: str, tangential: bool, floor: str, sliding: str, integr
             if s == 0:
                 if wp.static(GEAR):
                     for i in range(lo + lane, hi, B):
-                        xp, vp, ap, wpr, alp = gear_predicted(x[i], v[i], a[i], b[i], w[i], alpha[i], beta3[i], gcoef,
+                        xp, vp, ap, wpr, alp = gear_predicted(ld_v(x, i), ld_v(v, i), ld_v(a, i), ld_v(b, i), ld_r(w, i), ld_r(alpha, i), ld_r(beta3, i), gcoef,
                                                               L, Ly)
-                        x[i] = xp
-                        request_rebuild(xp, x_ref[i], L, Ly, half_skin, rep_flag, rep, gstep)
-                        v[i] = vp
-                        a[i] = ap
+                        st_v(x, i, xp)
+                        request_rebuild(xp, ld_v(x_ref, i), L, Ly, half_skin, rep_flag, rep, gstep)
+                        st_v(v, i, vp)
+                        st_v(a, i, ap)
                         if wp.static(SPIN):
-                            w[i] = wpr
+                            st_r(w, i, wpr)
                         if wp.static(SPIN):
-                            alpha[i] = alp
+                            st_r(alpha, i, alp)
                     block_sync()
                 if wp.static(VERLET):
                     for i in range(lo + lane, hi, B):
-                        vh, wh = verlet_half_kick(v[i], w[i], a[i], alpha[i], dt)
-                        v[i] = vh
+                        vh, wh = verlet_half_kick(ld_v(v, i), ld_r(w, i), ld_v(a, i), ld_r(alpha, i), dt)
+                        st_v(v, i, vh)
                         if wp.static(SPIN):
-                            w[i] = wh
-                        xn = wrap_position(x[i] + dt * vh, L, Ly)
-                        x[i] = xn
-                        request_rebuild(xn, x_ref[i], L, Ly, half_skin, rep_flag, rep, gstep)
+                            st_r(w, i, wh)
+                        xn = wrap_position(ld_v(x, i) + dt * vh, L, Ly)
+                        st_v(x, i, xn)
+                        request_rebuild(xn, ld_v(x_ref, i), L, Ly, half_skin, rep_flag, rep, gstep)
                     block_sync()
             # every lane reads the request after the barrier that ended the last position writes,
             # and the next write comes after the force barrier below: all lanes agree
-            if rep_flag[2 * rep + par] == gstep or (s == 0 and pending != 0):
+            if ld_l(rep_flag, 2 * rep + par) == gstep or (s == 0 and pending != 0):
                 for i in range(lo + lane, hi, B):
                     rebuild_disk(i, lo, hi, x, radius, L, Ly, skin, max_nbr, nbr, nbr_count, x_ref, errors)
                 if lane == 0:
@@ -1279,63 +1355,63 @@ def get_fused(precision: str, tangential: bool, floor: str, sliding: str, integr
             for i in range(lo + lane, hi, B):
                 if wp.static(GEAR):
                     xc, vc, ac, bc, wc, alc, btc = gear_corrected(
-                        f[i], tau[i], inv_mass[i], inv_inertia[i], g, x[i], v[i], a[i], b[i], w[i], alpha[i],
-                        beta3[i], gcoef, L, Ly,
+                        ld_v(f, i), ld_r(tau, i), ld_r(inv_mass, i), ld_r(inv_inertia, i), g, ld_v(x, i), ld_v(v, i), ld_v(a, i), ld_v(b, i), ld_r(w, i), ld_r(alpha, i),
+                        ld_r(beta3, i), gcoef, L, Ly,
                     )
-                    obs_energy[i] = obs_energy[i] + wp.float64(energy(mass[i], inertia[i], vc, wc))
+                    st_d(obs_energy, i, ld_d(obs_energy, i) + wp.float64(energy(ld_r(mass, i), ld_r(inertia, i), vc, wc)))
                     if last:
-                        x[i] = xc
-                        v[i] = vc
-                        a[i] = ac
+                        st_v(x, i, xc)
+                        st_v(v, i, vc)
+                        st_v(a, i, ac)
                         if wp.static(SPIN):
-                            w[i] = wc
+                            st_r(w, i, wc)
                         if wp.static(SPIN):
-                            alpha[i] = alc
+                            st_r(alpha, i, alc)
                     else:
                         xp, vp, ap, wpr, alp = gear_predicted(xc, vc, ac, bc, wc, alc, btc, gcoef, L, Ly)
-                        x[i] = xp
-                        request_rebuild(xp, x_ref[i], L, Ly, half_skin, rep_flag, rep, due)
-                        v[i] = vp
-                        a[i] = ap
+                        st_v(x, i, xp)
+                        request_rebuild(xp, ld_v(x_ref, i), L, Ly, half_skin, rep_flag, rep, due)
+                        st_v(v, i, vp)
+                        st_v(a, i, ap)
                         if wp.static(SPIN):
-                            w[i] = wpr
+                            st_r(w, i, wpr)
                         if wp.static(SPIN):
-                            alpha[i] = alp
-                    b[i] = bc
+                            st_r(alpha, i, alp)
+                    st_v(b, i, bc)
                     if wp.static(SPIN):
-                        beta3[i] = btc
+                        st_r(beta3, i, btc)
                 if wp.static(AB2):
-                    xn, vn, wn, an, al = ab2_updated(f[i], tau[i], inv_mass[i], inv_inertia[i], g, x[i], v[i], w[i],
-                                                     a[i], alpha[i], dt, L, Ly)
-                    x[i] = xn
-                    request_rebuild(xn, x_ref[i], L, Ly, half_skin, rep_flag, rep, due)
-                    v[i] = vn
+                    xn, vn, wn, an, al = ab2_updated(ld_v(f, i), ld_r(tau, i), ld_r(inv_mass, i), ld_r(inv_inertia, i), g, ld_v(x, i), ld_v(v, i), ld_r(w, i),
+                                                     ld_v(a, i), ld_r(alpha, i), dt, L, Ly)
+                    st_v(x, i, xn)
+                    request_rebuild(xn, ld_v(x_ref, i), L, Ly, half_skin, rep_flag, rep, due)
+                    st_v(v, i, vn)
                     if wp.static(SPIN):
-                        w[i] = wn
-                    a[i] = an
+                        st_r(w, i, wn)
+                    st_v(a, i, an)
                     if wp.static(SPIN):
-                        alpha[i] = al
-                    obs_energy[i] = obs_energy[i] + wp.float64(energy(mass[i], inertia[i], vn, wn))
+                        st_r(alpha, i, al)
+                    st_d(obs_energy, i, ld_d(obs_energy, i) + wp.float64(energy(ld_r(mass, i), ld_r(inertia, i), vn, wn)))
                 if wp.static(VERLET):
-                    an = accel(f[i], inv_mass[i], g)
-                    aln = tau[i] * inv_inertia[i]
-                    vn, wn = verlet_half_kick(v[i], w[i], an, aln, dt)
-                    a[i] = an
+                    an = accel(ld_v(f, i), ld_r(inv_mass, i), g)
+                    aln = ld_r(tau, i) * ld_r(inv_inertia, i)
+                    vn, wn = verlet_half_kick(ld_v(v, i), ld_r(w, i), an, aln, dt)
+                    st_v(a, i, an)
                     if wp.static(SPIN):
-                        alpha[i] = aln
-                    obs_energy[i] = obs_energy[i] + wp.float64(energy(mass[i], inertia[i], vn, wn))
+                        st_r(alpha, i, aln)
+                    st_d(obs_energy, i, ld_d(obs_energy, i) + wp.float64(energy(ld_r(mass, i), ld_r(inertia, i), vn, wn)))
                     if last:
-                        v[i] = vn
+                        st_v(v, i, vn)
                         if wp.static(SPIN):
-                            w[i] = wn
+                            st_r(w, i, wn)
                     else:
                         vh, wh = verlet_half_kick(vn, wn, an, aln, dt)
-                        v[i] = vh
+                        st_v(v, i, vh)
                         if wp.static(SPIN):
-                            w[i] = wh
-                        xn = wrap_position(x[i] + dt * vh, L, Ly)
-                        x[i] = xn
-                        request_rebuild(xn, x_ref[i], L, Ly, half_skin, rep_flag, rep, due)
+                            st_r(w, i, wh)
+                        xn = wrap_position(ld_v(x, i) + dt * vh, L, Ly)
+                        st_v(x, i, xn)
+                        request_rebuild(xn, ld_v(x_ref, i), L, Ly, half_skin, rep_flag, rep, due)
             block_sync()
 
     @kernel
