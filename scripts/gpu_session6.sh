@@ -7,6 +7,11 @@
 #   MODE=phase   resume the phase diagram (from /tmp/phase if this machine still has it, else
 #                from the carried phase.tgz), cut at PD_S s
 #   MODE=cluster the long slope, 8 seeds as replicas (graph path; CLPATH="run.path=fused run.fused=lane" to try the lane kernel), CL_S s
+#   MODE=cluster1 issue 6's figures 6.4-6.5 on the GPU: one thesis-scale long slope to t = 5000 with
+#                snapshots every 500 (0, 1500, 5000 among them), graph path, CL_S s; resumes from
+#                /tmp/cluster1 on a warm machine (or a carried outputs/gpu/cluster1.tgz)
+#   MODE=bench   the GPU checks (lane = loop bit for bit) and the benchmark of the three small scenes,
+#                then, with MODE2=cluster1 (or phase, cluster), that mode for the rest of the call
 # Brings back $OUT/s6/* (logs, JSON) and $OUT/phase.tgz / $OUT/cluster.tgz (run dirs).
 set -uo pipefail
 SECONDS=0
@@ -14,7 +19,7 @@ source .devwarp/b/warp-env.sh || exit 1
 # the wheels and a run to resume come carried (.whl, outputs/gpu/*.tgz) or staged by the first call
 # into /tmp/stage (mkdir -p /tmp/stage/whl; cp -r .whl/* /tmp/stage/whl; cp outputs/gpu/*.tgz /tmp/stage)
 WHL=.whl; [ -d $WHL ] || WHL=/tmp/stage/whl
-for f in phase cluster; do [ -f outputs/gpu/$f.tgz ] || [ ! -f /tmp/stage/$f.tgz ] || { mkdir -p outputs/gpu; cp /tmp/stage/$f.tgz outputs/gpu/; }; done
+for f in phase cluster cluster1; do [ -f outputs/gpu/$f.tgz ] || [ ! -f /tmp/stage/$f.tgz ] || { mkdir -p outputs/gpu; cp /tmp/stage/$f.tgz outputs/gpu/; }; done
 [ -d /tmp/site2/zarr ] || python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --upgrade \
     --target /tmp/site2 $WHL/*.whl || exit 1
 export PYTHONPATH=$PWD:/tmp/site2:$WHL/pure:${PYTHONPATH:-} PYTHONUNBUFFERED=1
@@ -23,6 +28,15 @@ MODE=${MODE:-full}
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader | tee -a $S/gpu.txt
 echo "setup: $SECONDS s"
 FZ="run.fused=auto"
+if [ "$MODE" = bench ]; then
+  python scripts/gpu_check.py 2>&1 | tail -25 | tee $S/check.txt
+  echo "checks: $SECONDS s"
+  B="python -m warpgran.bench --device cuda --steps 20000 --warmup 2000 --block 1000"
+  $B --scene phase_batch collisional --path fused --json $S/bench_fused.json 2>&1 | grep "^#"
+  $B --scene long_slope collisional --path graph --json $S/bench_graph.json 2>&1 | grep "^#"
+  echo "bench: $SECONDS s"
+  MODE=${MODE2:-none}
+fi
 if [ "$MODE" = full ]; then
   python scripts/gpu_check.py --lane-only 2>&1 | tee $S/lane_check.txt
   if grep -q FAIL $S/lane_check.txt; then echo "lane checks failed: the phase diagram runs on the loop kernel"; FZ="run.fused=loop"; CLPATH="run.path=graph"; fi
@@ -90,4 +104,17 @@ if [ "$MODE" = cluster ]; then
   timeout -s INT $CL python -m warpgran $ARGS output.progress=log output.log_every_s=30 \
       hydra.run.dir=/tmp/cluster 2>&1 | tail -30 | tee -a $S/cluster.log
   echo "clustering ($ARGS): $((SECONDS - T0)) s" | tee -a $S/cluster.log
+fi
+if [ "$MODE" = cluster1 ]; then
+  pack_c1() { [ -d /tmp/cluster1 ] && tar -C /tmp -czf $OUT/cluster1.tgz cluster1; ls -la $OUT; }
+  trap pack_c1 EXIT
+  if [ -f /tmp/cluster1/checkpoint.npz ]; then ARGS="resume=/tmp/cluster1"
+  elif [ -f outputs/gpu/cluster1.tgz ]; then tar -C /tmp -xzf outputs/gpu/cluster1.tgz; ARGS="resume=/tmp/cluster1"
+  else ARGS="+experiment=clustering scale=thesis run.path=graph run.block=1000 output.snapshot_every=500"
+  fi
+  T0=$SECONDS
+  CL=${CL_S:-$((570 - SECONDS))}
+  timeout -s INT $CL python -m warpgran $ARGS output.progress=log output.log_every_s=30 \
+      hydra.run.dir=/tmp/cluster1 2>&1 | tail -30 | tee -a $S/cluster1.log
+  echo "clustering, one system ($ARGS): $((SECONDS - T0)) s" | tee -a $S/cluster1.log
 fi
