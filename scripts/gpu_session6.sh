@@ -22,6 +22,7 @@ WHL=.whl; [ -d $WHL ] || WHL=/tmp/stage/whl
 for f in phase cluster cluster1; do [ -f outputs/gpu/$f.tgz ] || [ ! -f /tmp/stage/$f.tgz ] || { mkdir -p outputs/gpu; cp /tmp/stage/$f.tgz outputs/gpu/; }; done
 [ -d /tmp/site2/zarr ] || python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --upgrade \
     --target /tmp/site2 $WHL/*.whl || exit 1
+WHL=$(cd $WHL && pwd)
 export PYTHONPATH=$PWD:/tmp/site2:$WHL/pure:${PYTHONPATH:-} PYTHONUNBUFFERED=1
 S=$OUT/s6; mkdir -p $S
 MODE=${MODE:-full}
@@ -29,7 +30,8 @@ nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader | 
 echo "setup: $SECONDS s"
 FZ="run.fused=auto"
 if [ "$MODE" = bench ]; then
-  python scripts/gpu_check.py 2>&1 | tail -25 | tee $S/check.txt
+  python scripts/gpu_check.py 2>&1 | tee $S/check.txt | grep -c PASS
+  if grep -q FAIL $S/check.txt; then grep FAIL $S/check.txt; echo "GPU checks failed: stopping before any long run"; exit 1; fi
   echo "checks: $SECONDS s"
   B="python -m warpgran.bench --device cuda --steps 20000 --warmup 2000 --block 1000"
   $B --scene phase_batch collisional --path fused --json $S/bench_fused.json 2>&1 | grep "^#"
@@ -84,7 +86,8 @@ if [ "$MODE" = full ] || [ "$MODE" = phase ]; then
   fi
   T0=$SECONDS
   PD=${PD_S:-$((560 - SECONDS))}; echo "phase diagram for $PD s"
-  timeout -s INT $PD python -m warpgran $ARGS output.progress=log output.log_every_s=30 \
+  [ "$PD" -ge 30 ] || { echo "no time left for the phase diagram ($PD s)"; exit 0; }
+  timeout -k 20 -s INT $PD python -m warpgran $ARGS output.progress=log output.log_every_s=30 \
       hydra.run.dir=/tmp/phase 2>&1 | tail -30 | tee -a $S/phase.log
   echo "phase diagram ($ARGS): $((SECONDS - T0)) s" | tee -a $S/phase.log
 fi
@@ -101,7 +104,8 @@ if [ "$MODE" = cluster ]; then
   fi
   T0=$SECONDS
   CL=${CL_S:-$((560 - SECONDS))}
-  timeout -s INT $CL python -m warpgran $ARGS output.progress=log output.log_every_s=30 \
+  [ "$CL" -ge 30 ] || { echo "no time left for the clustering batch ($CL s)"; exit 0; }
+  timeout -k 20 -s INT $CL python -m warpgran $ARGS output.progress=log output.log_every_s=30 \
       hydra.run.dir=/tmp/cluster 2>&1 | tail -30 | tee -a $S/cluster.log
   echo "clustering ($ARGS): $((SECONDS - T0)) s" | tee -a $S/cluster.log
 fi
@@ -113,8 +117,9 @@ if [ "$MODE" = cluster1 ]; then
   else ARGS="+experiment=clustering scale=thesis run.path=graph run.block=1000 output.snapshot_every=500"
   fi
   T0=$SECONDS
-  CL=${CL_S:-$((570 - SECONDS))}
-  timeout -s INT $CL python -m warpgran $ARGS output.progress=log output.log_every_s=30 \
+  CL=${CL_S:-$((560 - SECONDS))}
+  [ "$CL" -ge 30 ] || { echo "no time left for the clustering run ($CL s)"; exit 0; }
+  timeout -k 20 -s INT $CL python -m warpgran $ARGS output.progress=log output.log_every_s=30 \
       hydra.run.dir=/tmp/cluster1 2>&1 | tail -30 | tee -a $S/cluster1.log
   echo "clustering, one system ($ARGS): $((SECONDS - T0)) s" | tee -a $S/cluster1.log
 fi

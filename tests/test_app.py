@@ -229,3 +229,20 @@ def test_scale_refines_a_group_choice_and_command_line_values_win():
     cfg = apply_scale(registry.compose("micropolar_profile", ["scale=ci", "integrator=ab2", "run.t_end=7"]))
     assert cfg.experiment.params.t_min == 30.0  # from the ci scale, although +experiment selected the node
     assert cfg.run.t_end == 7.0 and cfg.integrator.name == "ab2"
+
+
+def test_resume_settings_whitelist(tmp_path):
+    """resume= refuses a changed physics key also when spelt +resume=, accepts the stored
+    values repeated (the original command line), and keeps the path that wrote the checkpoint."""
+    over = ["scale=ci", "output.progress=none", "run.t_end=4", "run.t_avg_start=0"]
+    cut = tmp_path / "cut"
+    with pytest.raises(KeyboardInterrupt):
+        simulate(registry.compose("collisional_flow", over + ["run.path=graph"]), str(cut), stop_after_rows=3)
+    for spelling in ("resume", "+resume"):
+        with pytest.raises(ParameterError, match="material.k_n cannot change on resume"):
+            simulate(registry.compose(None, [f"{spelling}={cut}", "material.k_n=1e5"]), "unused")
+    # the stored values repeated are accepted; the checkpoint's path (graph) is kept under run.path=auto
+    m = simulate(registry.compose(None, [f"resume={cut}", "+experiment=collisional_flow", "scale=ci",
+                                         "run.t_end=4", "output.progress=none"]), "unused")
+    ds = xr.open_zarr(cut / "run.zarr", consolidated=False)
+    assert m["status"] == "complete" and [s["path"] for s in ds.attrs["segments"]] == ["graph", "graph"]

@@ -187,6 +187,10 @@ class Simulation:
         self._graph = None
         self._graph_steps = 0
         self.wall_time = 0.0
+        # the kernels index every array as plain data[i] (kernels.accessors): they must be contiguous
+        strided = [k for k, a in vars(self).items() if isinstance(a, wp.array) and not a.is_contiguous]
+        if strided:
+            raise RuntimeError(f"non-contiguous arrays {strided}: the kernels' raw indexing needs contiguous ones")
         self._prime()
 
     #: largest replica (disks) the automatic choice runs on the fused per-system kernel: on the CPU
@@ -394,9 +398,6 @@ class Simulation:
         self._ke = wp.zeros(n, dtype=wp.float64, device=self.device)
         self._obs_start = 0
         self.max_step = 0.05 * float(s.diameter.min())
-        # the kernels index these arrays as plain data[i] (kernels.accessors): they must be contiguous
-        strided = [k for k, a in vars(self).items() if isinstance(a, wp.array) and not a.is_contiguous]
-        assert not strided, f"non-contiguous state arrays {strided}: the kernels' raw indexing needs contiguous ones"
 
     # ------------------------------------------------------------- launchers
     def _launch(self, kernel, dim, inputs):

@@ -116,12 +116,20 @@ def simulate(cfg, run_dir: str, stop_after_rows: int | None = None) -> dict:
 
     from .devices import resolve_device
 
-    spec = cfg.get("run", {}).get("device", "cpu") if not cfg.get("resume") else "cpu"
+    if cfg.get("resume"):  # the stored device, unless the command line names one (run.device=cuda:auto too)
+        given = [o.lstrip("+~").split("=", 1)[1] for o in (cfg.get("overrides") or [])
+                 if o.lstrip("+~").startswith("run.device=")] if _is_resume(cfg.get("overrides")) else []
+        spec = given[-1] if given else "stored"
+    else:
+        spec = cfg.get("run", {}).get("device", "cpu")
     if spec != "cuda:auto":
         return _simulate(cfg, run_dir, stop_after_rows)
     with resolve_device(spec) as dev:
         cfg = cfg.copy()
         OmegaConf.update(cfg, "run.device", dev)
+        if cfg.get("resume"):
+            cfg.overrides = [o for o in cfg.overrides if not o.lstrip("+~").startswith("run.device=")] + [
+                f"run.device={dev}"]
         log.info("holding %s for this job", dev)
         return _simulate(cfg, run_dir, stop_after_rows)
 
@@ -173,7 +181,8 @@ def _simulate(cfg, run_dir: str, stop_after_rows: int | None = None) -> dict:
     if resume:
         ck = dict(np.load(os.path.join(run_dir, CHECKPOINT)))
         sim.restore(ck)
-        wall_before = float(json.loads(str(ck.get("_extra", "{}")) or "{}").get("wall_s_total", 0.0))
+        # None: a checkpoint written before wall_s_total was kept (the earlier segments' time is unknown)
+        wall_before = json.loads(str(ck.get("_extra", "{}")) or "{}").get("wall_s_total")
         step0 = sim.step
         store = RunStore.open(store_path)
         n_time, n_snap = int(ck["_n_time"]), int(ck["_n_snap"])
@@ -191,6 +200,8 @@ def _simulate(cfg, run_dir: str, stop_after_rows: int | None = None) -> dict:
             )
         store.truncate(n_time, n_snap)
         store.set_status("incomplete", f"resumed at step {sim.step}")
+        # where each segment ran (the store's device/physics attributes are the first segment's)
+        store.set_attrs(segments=list(store.attrs.get("segments") or []) + [_segment(sim)])
         if extend is not None:
             store.set_attrs(t_end=float(cfg.run.t_end), total_steps=total, extended_from=store.attrs.get("t_end"))
             log.info("extending %s to t_end = %g", run_dir, cfg.run.t_end)
@@ -211,6 +222,7 @@ def _simulate(cfg, run_dir: str, stop_after_rows: int | None = None) -> dict:
                     "e_n": mat.e_n, "beta": mat.beta, "tau_c": mat.tau_c, "tau_w": mat.tau_w},
                 "engine": sim.physics.get("engine", "dem"),
                 "t_end": float(cfg.run.t_end), "total_steps": total, "replicas": C.replica_table(cfg),
+                "segments": [_segment(sim)],
             },
         )
         with open(os.path.join(run_dir, "config.resolved.yaml"), "w") as fh:
@@ -257,7 +269,7 @@ def _simulate(cfg, run_dir: str, stop_after_rows: int | None = None) -> dict:
             st, _, _, obs = record_row()
             record_snapshot(st, obs)
             store.flush(sim.step)
-            _save_checkpoint(run_dir, sim, store, {"wall_s_total": wall_before + sim.wall_time})
+            _save_checkpoint(run_dir, sim, store, {"wall_s_total": _wall_total(wall_before, sim.wall_time)})
 
         phase = {**PHASE_DEFAULTS, **dict(cfg.experiment.get("params") or {})}
         e_max = np.zeros(scene.n_replicas)
@@ -288,7 +300,7 @@ def _simulate(cfg, run_dir: str, stop_after_rows: int | None = None) -> dict:
                 t_flush = now
             if now - t_ckpt >= cfg.output.checkpoint_every_s:
                 store.flush(sim.step)
-                _save_checkpoint(run_dir, sim, store, {"wall_s_total": wall_before + sim.wall_time})
+                _save_checkpoint(run_dir, sim, store, {"wall_s_total": _wall_total(wall_before, sim.wall_time)})
                 t_flush = t_ckpt = now
             progress.update(sim.step, e_now)
             if decided:
@@ -297,12 +309,12 @@ def _simulate(cfg, run_dir: str, stop_after_rows: int | None = None) -> dict:
                 break
             if stop_after_rows is not None and rows >= stop_after_rows:
                 store.flush(sim.step)
-                _save_checkpoint(run_dir, sim, store, {"wall_s_total": wall_before + sim.wall_time})
+                _save_checkpoint(run_dir, sim, store, {"wall_s_total": _wall_total(wall_before, sim.wall_time)})
                 raise KeyboardInterrupt(f"stopped after {rows} rows (test hook)")
     except KeyboardInterrupt:
         progress.close()
         store.flush(sim.step)
-        _save_checkpoint(run_dir, sim, store, {"wall_s_total": wall_before + sim.wall_time})
+        _save_checkpoint(run_dir, sim, store, {"wall_s_total": _wall_total(wall_before, sim.wall_time)})
         store.set_status("interrupted", f"interrupted at step {sim.step}; resume with resume={run_dir}")
         raise
     except SimulationError as exc:
@@ -322,7 +334,7 @@ def _simulate(cfg, run_dir: str, stop_after_rows: int | None = None) -> dict:
         ) from exc
     progress.close()
     store.flush(sim.step)
-    _save_checkpoint(run_dir, sim, store, {"wall_s_total": wall_before + sim.wall_time})
+    _save_checkpoint(run_dir, sim, store, {"wall_s_total": _wall_total(wall_before, sim.wall_time)})
     wall = sim.wall_time
 
     from .analysis import run_analysis
@@ -332,7 +344,7 @@ def _simulate(cfg, run_dir: str, stop_after_rows: int | None = None) -> dict:
     # its last checkpoint (a segment killed by SIGKILL counts up to its last checkpoint)
     metrics.update({"steps": sim.step, "wall_s": wall,
                     "steps_per_s": (sim.step - step0) / wall if wall > 0 else float("nan"),
-                    "wall_s_total": wall_before + wall, "status": "complete"})
+                    "wall_s_total": _wall_total(wall_before, wall), "status": "complete"})
     if hasattr(sim, "report"):  # event-driven: events, events/s, collapse episodes
         metrics.update(sim.report())
     store.set_attrs(metrics=metrics)
@@ -343,28 +355,57 @@ def _simulate(cfg, run_dir: str, stop_after_rows: int | None = None) -> dict:
 
 
 # what a resumed run may change: where and how it runs, not its physics (a checkpoint from the GPU
-# continues on the CPU and back; the trajectory then differs in round-off only)
-RESUME_SETTABLE = ("run.device", "run.fused", "run.fused_block", "output.progress", "output.log_every_s",
-                   "output.flush_every_s", "output.checkpoint_every_s")
+# continues on the CPU and back; the trajectory then differs in round-off only). run.block (steps
+# per launch) and experiment.analysis do not change the trajectory either.
+RESUME_SETTABLE = ("run.device", "run.path", "run.fused", "run.fused_block", "run.block", "experiment.analysis",
+                   "output.progress", "output.log_every_s", "output.flush_every_s", "output.checkpoint_every_s")
 
 
-def _resume_settings(overrides) -> list[str]:
-    """The command line's ``key=value`` overrides that a ``resume=`` run applies; any other key
-    (the physics, the scene, the output cadence) is fixed by the store and refused by name."""
-    over = [o for o in overrides if not o.startswith("hydra")]
-    if not any(o.startswith("resume=") for o in over):
+def _is_resume(overrides) -> bool:
+    return any(o.lstrip("+~").startswith("resume=") for o in overrides or [])
+
+
+def _resume_settings(overrides, stored) -> list[str]:
+    """The command line's ``key=value`` overrides that a ``resume=`` run applies (those of
+    RESUME_SETTABLE). Any other key is fixed by the store: repeating its stored value (say the
+    original ``+experiment=X scale=thesis``) is accepted, changing it is refused by name."""
+    from omegaconf import OmegaConf
+
+    over = [o for o in overrides if not o.lstrip("+~").startswith("hydra")]
+    if not _is_resume(over):
         return []  # a sweep job continued by the launcher: its overrides are the stored ones
     keep = []
     for item in over:
-        key = item.split("=", 1)[0].lstrip("+~")
+        if "=" not in item:
+            raise ParameterError(f"{item} is invalid with resume= (the run's store fixes its config)")
+        key, value = item.lstrip("+~").split("=", 1)
         if key in ("resume", "extend"):
             continue
-        if key not in RESUME_SETTABLE:
+        if key in RESUME_SETTABLE:
+            keep.append(f"{key}={value}")
+            continue
+        if key == "experiment":
+            same = value == OmegaConf.select(stored, "experiment.name")
+        else:
+            try:
+                same = OmegaConf.select(OmegaConf.from_dotlist([f"{key}={value}"]), key) == OmegaConf.select(stored, key)
+            except Exception:  # noqa: BLE001 - a value that does not parse cannot equal the stored one
+                same = False
+        if not same:
             raise ParameterError(
                 f"{key} cannot change on resume (the run's store fixes it); allowed with resume=: "
                 f"{', '.join(RESUME_SETTABLE)}, extend")
-        keep.append(item.lstrip("+~"))
     return keep
+
+
+def _segment(sim) -> dict:
+    return {"from_step": int(sim.step), "device": str(sim.device),
+            "path": sim.physics.get("path"), "fused_kernel": sim.physics.get("fused_kernel"),
+            "started": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
+
+
+def _wall_total(before, now: float):
+    return None if before is None else float(before) + now
 
 
 def _resume_config(path: str, extend: float | None = None, overrides=()):
@@ -384,8 +425,8 @@ def _resume_config(path: str, extend: float | None = None, overrides=()):
         raise ParameterError(f"resume = {path!r} is invalid: {exc}") from None
     if not os.path.exists(os.path.join(run_dir, CHECKPOINT)):
         raise ParameterError(f"resume = {path!r} is invalid: it has no {CHECKPOINT} to continue from")
-    settings = _resume_settings(overrides)
     cfg = OmegaConf.create(store.attrs["config"])
+    settings = _resume_settings(overrides, cfg)
     t_old = float(cfg.run.t_end)
     if extend is not None:
         if not float(extend) > t_old:
@@ -398,9 +439,14 @@ def _resume_config(path: str, extend: float | None = None, overrides=()):
             f"run.t_end={float(extend)}"]
     elif store.attrs.get("status") == "complete":
         raise ParameterError(f"resume = {path!r} is invalid: that run is already complete (extend=T continues it to t = T)")
+    # the automatic path is the one that wrote the checkpoint (its limits may have moved since):
+    # the same path continues the run bit for bit; run.path=... on the command line switches it
+    stored_path = (store.attrs.get("physics") or {}).get("path")
+    if stored_path in ("graph", "fused") and not any(o.startswith("run.path=") for o in settings):
+        settings = [f"run.path={stored_path}"] + list(settings)
     for item in settings:  # recorded as command-line overrides too, so that the scale's preset does not undo them
         key, value = item.split("=", 1)
         OmegaConf.update(cfg, key, OmegaConf.select(OmegaConf.from_dotlist([item]), key), merge=False)
-        cfg.overrides = [o for o in (cfg.get("overrides") or []) if not o.startswith(key + "=")] + [item]
+        cfg.overrides = [o for o in (cfg.get("overrides") or []) if not o.lstrip("+~").startswith(key + "=")] + [item]
     cfg.resume = None
     return run_dir, cfg
