@@ -1181,7 +1181,8 @@ class EventDrivenSimulation:
         w = self.wall_time
         eps = [{k: (v if not isinstance(v, float) else float(v)) for k, v in ep.items()} for ep in self.collapses[:50]]
         return {"engine": "event_driven", "events": self.n_events, "collisions": self.n_collisions,
-                "events_per_s": self.n_events / w if w > 0 else math.nan, "stale_events": self.n_stale,
+                "events_per_s": (self.n_events - getattr(self, "_events0", 0)) / w if w > 0 else math.nan,
+                "stale_events": self.n_stale,
                 "cell_crossings": self.n_crossings, "tc_collisions": self.n_tc, "rest_on_floor": self.n_rest,
                 "rest_in_pocket": self.n_pocket, "min_bounces": self.n_lift, "collapses": len(self.collapses), "collapse_episodes": eps,
                 "t_c_model": self.model.t_c, "tc_model": self.model.tc_model,
@@ -1222,6 +1223,7 @@ class EventDrivenSimulation:
                   "t_first_rest", "n_crossings", "collapses", "hist"):
             setattr(self, k, s[k])
         self.n_lift = int(s.get("n_lift", 0))
+        self._events0 = self.n_events  # events/s counts this segment's events over its wall time
         self.hist = [[(int(p), float(t)) for p, t in h] for h in self.hist]
         if "tpair" in s:
             self.tpair = [{int(p): float(t) for p, t in tp} for tp in s["tpair"]]
