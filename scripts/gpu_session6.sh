@@ -12,6 +12,7 @@
 #                /tmp/cluster1 on a warm machine (or a carried outputs/gpu/cluster1.tgz)
 #   MODE=bench   the GPU checks (lane = loop bit for bit) and the benchmark of the three small scenes,
 #                then, with MODE2=cluster1 (or phase, cluster), that mode for the rest of the call
+# EXTRA="..." adds overrides to the runs (a CPU dry run of the logic: EXTRA="run.device=cpu run.t_end=1").
 # Brings back $OUT/s6/* (logs, JSON) and $OUT/phase.tgz / $OUT/cluster.tgz (run dirs).
 set -uo pipefail
 SECONDS=0
@@ -20,7 +21,7 @@ source .devwarp/b/warp-env.sh || exit 1
 # into /tmp/stage (mkdir -p /tmp/stage/whl; cp -r .whl/* /tmp/stage/whl; cp outputs/gpu/*.tgz /tmp/stage)
 WHL=.whl; [ -d $WHL ] || WHL=/tmp/stage/whl
 for f in phase cluster cluster1; do [ -f outputs/gpu/$f.tgz ] || [ ! -f /tmp/stage/$f.tgz ] || { mkdir -p outputs/gpu; cp /tmp/stage/$f.tgz outputs/gpu/; }; done
-[ -d /tmp/site2/zarr ] || python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --upgrade \
+python3 -c "import zarr, hydra, numcodecs" 2>/dev/null || [ -d /tmp/site2/zarr ] || python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --upgrade \
     --target /tmp/site2 $WHL/*.whl || exit 1
 WHL=$(cd $WHL && pwd)
 export PYTHONPATH=$PWD:/tmp/site2:$WHL/pure:${PYTHONPATH:-} PYTHONUNBUFFERED=1
@@ -87,7 +88,7 @@ if [ "$MODE" = full ] || [ "$MODE" = phase ]; then
   T0=$SECONDS
   PD=${PD_S:-$((560 - SECONDS))}; echo "phase diagram for $PD s"
   [ "$PD" -ge 30 ] || { echo "no time left for the phase diagram ($PD s)"; exit 0; }
-  timeout -k 20 -s INT $PD python -m warpgran $ARGS output.progress=log output.log_every_s=30 \
+  timeout -k 20 -s INT $PD python -m warpgran $ARGS ${EXTRA:-} output.progress=log output.log_every_s=30 \
       hydra.run.dir=/tmp/phase 2>&1 | tail -30 | tee -a $S/phase.log
   echo "phase diagram ($ARGS): $((SECONDS - T0)) s" | tee -a $S/phase.log
 fi
@@ -105,7 +106,7 @@ if [ "$MODE" = cluster ]; then
   T0=$SECONDS
   CL=${CL_S:-$((560 - SECONDS))}
   [ "$CL" -ge 30 ] || { echo "no time left for the clustering batch ($CL s)"; exit 0; }
-  timeout -k 20 -s INT $CL python -m warpgran $ARGS output.progress=log output.log_every_s=30 \
+  timeout -k 20 -s INT $CL python -m warpgran $ARGS ${EXTRA:-} output.progress=log output.log_every_s=30 \
       hydra.run.dir=/tmp/cluster 2>&1 | tail -30 | tee -a $S/cluster.log
   echo "clustering ($ARGS): $((SECONDS - T0)) s" | tee -a $S/cluster.log
 fi
@@ -119,7 +120,7 @@ if [ "$MODE" = cluster1 ]; then
   T0=$SECONDS
   CL=${CL_S:-$((560 - SECONDS))}
   [ "$CL" -ge 30 ] || { echo "no time left for the clustering run ($CL s)"; exit 0; }
-  timeout -k 20 -s INT $CL python -m warpgran $ARGS output.progress=log output.log_every_s=30 \
+  timeout -k 20 -s INT $CL python -m warpgran $ARGS ${EXTRA:-} output.progress=log output.log_every_s=30 \
       hydra.run.dir=/tmp/cluster1 2>&1 | tail -30 | tee -a $S/cluster1.log
   echo "clustering, one system ($ARGS): $((SECONDS - T0)) s" | tee -a $S/cluster1.log
 fi
