@@ -75,52 +75,34 @@ PY
   set -- ${CHOICE:-phase 0 0}
   if [ "$1" = cluster ]; then MODE=cluster; LSPS=$3; fi
 fi
-pack_phase() { [ -d /tmp/phase ] && tar -C /tmp -czf $OUT/phase.tgz phase; ls -la $OUT; }
-if [ "$MODE" = full ] || [ "$MODE" = phase ]; then
-  trap pack_phase EXIT
-  if [ -f /tmp/phase/checkpoint.npz ]; then
-    ARGS="resume=/tmp/phase"
-  elif [ -f outputs/gpu/phase.tgz ]; then
-    tar -C /tmp -xzf outputs/gpu/phase.tgz; ARGS="resume=/tmp/phase"
-  else
-    ARGS="+experiment=phase_diagram scale=thesis run.block=1000 $FZ"
+# run_resumable NAME LIMIT_S FRESH_ARGS [TAR_OPTS]: run /tmp/NAME for at most LIMIT_S seconds,
+# resuming it from /tmp/NAME (this warm machine) or a carried outputs/gpu/NAME.tgz, else starting
+# FRESH_ARGS; packs /tmp/NAME into $OUT/NAME.tgz on exit (also when cut by the time limit)
+run_resumable() {
+  local name=$1 limit=$2 fresh=$3 taropts=${4:-} args
+  trap "[ -d /tmp/$name ] && tar -C /tmp -czf $OUT/$name.tgz $taropts $name; ls -la $OUT" EXIT
+  if [ -f /tmp/$name/checkpoint.npz ]; then args="resume=/tmp/$name"
+  elif [ -f outputs/gpu/$name.tgz ]; then tar -C /tmp -xzf outputs/gpu/$name.tgz; args="resume=/tmp/$name"
+  else args=$fresh
   fi
-  T0=$SECONDS
-  PD=${PD_S:-$((560 - SECONDS))}; echo "phase diagram for $PD s"
-  [ "$PD" -ge 30 ] || { echo "no time left for the phase diagram ($PD s)"; exit 0; }
-  timeout -k 20 -s INT $PD python -m warpgran $ARGS ${EXTRA:-} output.progress=log output.log_every_s=30 \
-      hydra.run.dir=/tmp/phase 2>&1 | tail -30 | tee -a $S/phase.log
-  echo "phase diagram ($ARGS): $((SECONDS - T0)) s" | tee -a $S/phase.log
+  [ "$limit" -ge 30 ] || { echo "no time left for $name ($limit s)"; exit 0; }
+  local t0=$SECONDS
+  echo "$name for $limit s: $args" | tee -a $S/$name.log
+  timeout -k 20 -s INT $limit python -m warpgran $args ${EXTRA:-} output.progress=log output.log_every_s=30 \
+      hydra.run.dir=/tmp/$name 2>&1 | tail -30 | tee -a $S/$name.log
+  echo "$name ($args): $((SECONDS - t0)) s" | tee -a $S/$name.log
+}
+if [ "$MODE" = full ] || [ "$MODE" = phase ]; then
+  run_resumable phase "${PD_S:-$((560 - SECONDS))}" "+experiment=phase_diagram scale=thesis run.block=1000 $FZ"
 fi
 if [ "$MODE" = cluster ]; then
-  pack_cl() { [ -d /tmp/cluster ] && tar -C /tmp -czf $OUT/cluster.tgz --exclude='*.zarr/snapshots*' cluster; ls -la $OUT; }
-  trap pack_cl EXIT
-  if [ -f /tmp/cluster/checkpoint.npz ]; then ARGS="resume=/tmp/cluster"
-  elif [ -f outputs/gpu/cluster.tgz ]; then tar -C /tmp -xzf outputs/gpu/cluster.tgz; ARGS="resume=/tmp/cluster"
-  else
-    TE=5000
-    if [ -n "${LSPS:-}" ] && [ "$LSPS" -gt 0 ]; then TE=$(( (560 - SECONDS) * LSPS / 10000 * 85 / 100 )); [ $TE -gt 5000 ] && TE=5000; fi
-    echo "clustering batch to t = $TE" | tee -a $S/cluster.log
-    ARGS="+experiment=clustering scale=thesis run.t_end=$TE run.replicas=8 ${CLPATH:-run.path=graph} run.block=1000 output.snapshot_every=0 experiment.analysis=none"
-  fi
-  T0=$SECONDS
-  CL=${CL_S:-$((560 - SECONDS))}
-  [ "$CL" -ge 30 ] || { echo "no time left for the clustering batch ($CL s)"; exit 0; }
-  timeout -k 20 -s INT $CL python -m warpgran $ARGS ${EXTRA:-} output.progress=log output.log_every_s=30 \
-      hydra.run.dir=/tmp/cluster 2>&1 | tail -30 | tee -a $S/cluster.log
-  echo "clustering ($ARGS): $((SECONDS - T0)) s" | tee -a $S/cluster.log
+  TE=5000
+  if [ -n "${LSPS:-}" ] && [ "$LSPS" -gt 0 ]; then TE=$(( (560 - SECONDS) * LSPS / 10000 * 85 / 100 )); [ $TE -gt 5000 ] && TE=5000; fi
+  run_resumable cluster "${CL_S:-$((560 - SECONDS))}" \
+    "+experiment=clustering scale=thesis run.t_end=$TE run.replicas=8 ${CLPATH:-run.path=graph} run.block=1000 output.snapshot_every=0 experiment.analysis=none" \
+    "--exclude=*.zarr/snapshots*"
 fi
 if [ "$MODE" = cluster1 ]; then
-  pack_c1() { [ -d /tmp/cluster1 ] && tar -C /tmp -czf $OUT/cluster1.tgz cluster1; ls -la $OUT; }
-  trap pack_c1 EXIT
-  if [ -f /tmp/cluster1/checkpoint.npz ]; then ARGS="resume=/tmp/cluster1"
-  elif [ -f outputs/gpu/cluster1.tgz ]; then tar -C /tmp -xzf outputs/gpu/cluster1.tgz; ARGS="resume=/tmp/cluster1"
-  else ARGS="+experiment=clustering scale=thesis run.path=graph run.block=1000 output.snapshot_every=500"
-  fi
-  T0=$SECONDS
-  CL=${CL_S:-$((560 - SECONDS))}
-  [ "$CL" -ge 30 ] || { echo "no time left for the clustering run ($CL s)"; exit 0; }
-  timeout -k 20 -s INT $CL python -m warpgran $ARGS ${EXTRA:-} output.progress=log output.log_every_s=30 \
-      hydra.run.dir=/tmp/cluster1 2>&1 | tail -30 | tee -a $S/cluster1.log
-  echo "clustering, one system ($ARGS): $((SECONDS - T0)) s" | tee -a $S/cluster1.log
+  run_resumable cluster1 "${CL_S:-$((560 - SECONDS))}" \
+    "+experiment=clustering scale=thesis run.path=graph run.block=1000 output.snapshot_every=500"
 fi
