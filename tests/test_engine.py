@@ -142,6 +142,7 @@ def test_divergence_is_detected():
         (dict(dt=-1.0), "dt = -1.0 is invalid"),
         (dict(skin=0.0), "skin = 0.0 is invalid"),
         (dict(device="cuda"), "device = 'cuda' is invalid"),
+        (dict(device="tpu"), "device = 'tpu' is invalid: .*allowed: cpu, cuda, cuda:N"),
         (dict(sliding="sticky"), "sliding = 'sticky' is invalid"),
     ],
 )

@@ -162,7 +162,8 @@ class Simulation:
         try:
             self.device = wp.get_device(device)
         except Exception as exc:  # noqa: BLE001 - Warp raises several kinds
-            raise ParameterError(f"device = {device!r} is invalid: {exc}") from None
+            raise ParameterError(f"device = {device!r} is invalid: {exc} (allowed: cpu, cuda, cuda:N, "
+                                 "and run.device=cuda:auto from the command line)") from None
         if device.startswith("cuda") and not self.device.is_cuda:
             raise ParameterError(f"device = {device!r} is invalid: no CUDA device is available")
 
