@@ -246,3 +246,4 @@ def test_resume_settings_whitelist(tmp_path):
                                          "run.t_end=4", "output.progress=none"]), "unused")
     ds = xr.open_zarr(cut / "run.zarr", consolidated=False)
     assert m["status"] == "complete" and [s["path"] for s in ds.attrs["segments"]] == ["graph", "graph"]
+    assert all(s["device_name"] for s in ds.attrs["segments"])  # the card (here the CPU) by name

@@ -399,7 +399,11 @@ def _resume_settings(overrides, stored) -> list[str]:
 
 
 def _segment(sim) -> dict:
-    return {"from_step": int(sim.step), "device": str(sim.device),
+    """One segment of a (resumed) run: where it started and what ran it, the card by name (a
+    GPU number is only comparable with the card that gave it)."""
+    import warp as wp
+
+    return {"from_step": int(sim.step), "device": str(sim.device), "device_name": wp.get_device(sim.device).name,
             "path": sim.physics.get("path"), "fused_kernel": sim.physics.get("fused_kernel"),
             "started": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
 
