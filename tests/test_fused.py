@@ -58,6 +58,42 @@ def test_rebuild_requests_cross_launch_boundaries(table61, integrator):
         assert np.array_equal(a.state()[key], b.state()[key]), key
 
 
+NATIVE_CASES = {
+    # name: (scene, material, integrator, precision, skin)
+    "gear3 bumpy, rebuilds": (lambda: S.slope(50, 0.45, floor="bumpy", n_s=50, seed=3), None, "gear3", "float64", 0.05),
+    "ab2 bumpy, rebuilds": (lambda: S.slope(50, 0.45, floor="bumpy", n_s=50, seed=3), None, "ab2", "float64", 0.05),
+    "verlet bumpy, rebuilds": (lambda: S.slope(50, 0.45, floor="bumpy", n_s=50, seed=3), None, "verlet", "float64", 0.05),
+    "gear3 flat, mu = 0 (no spin)": (lambda: S.slope(50, 0.3, floor="flat", L=50.1, seed=2), "mu0", "gear3", "float64", 0.05),
+    "verlet float32": (lambda: S.slope(40, 0.45, floor="bumpy", n_s=40, seed=1), None, "verlet", "float32", 0.05),
+    "gear3 float32": (lambda: S.slope(40, 0.45, floor="bumpy", n_s=40, seed=1), None, "gear3", "float32", 0.05),
+    "ab2 periodic box (y folded)": (lambda: S.gas(60, 12.0, 10.0, speed=2.0, seed=4, diameters=(0.8, 1.0)), None, "ab2", "float64", 0.05),
+    "gear3 periodic box": (lambda: S.gas(60, 12.0, 10.0, speed=2.0, seed=4, diameters=(0.8, 1.0)), None, "gear3", "float64", 0.05),
+    "gear3 batch of 3": (lambda: S.Scene.stack([S.slope(20, st, floor="bumpy", n_s=20, seed=sd) for st, sd in ((0.45, 0), (0.3, 1), (0.2, 2))]),
+                         None, "gear3", "float64", 0.05),
+}
+
+
+@pytest.mark.parametrize("case", list(NATIVE_CASES))
+def test_native_cpu_loops_equal_the_kernel_language_loops(table61, monkeypatch, case):
+    """On the CPU the fused kernel's integrator pass and list search are C++ loops (warpgran.native)
+    that repeat the wp.funcs' arithmetic for clang to vectorise. They must give the kernel-language
+    loops' trajectory to the last bit: every integrator, both precisions, no spin, y folded, a batch,
+    thin skins (hundreds of in-kernel rebuilds), the observers too."""
+    make, mat, integrator, precision, skin = NATIVE_CASES[case]
+    mat = M.from_restitution(0.7, 0.7, 5e4, 0.0) if mat == "mu0" else table61
+    runs = []
+    for native in (True, False):
+        monkeypatch.setattr(Simulation, "FUSED_NATIVE", native)
+        runs.append(_run(make(), mat, 12000, integrator=integrator, path="fused", precision=precision, skin=skin))
+    assert runs[0].n_builds == runs[1].n_builds > 5
+    for key in ("x", "v", "omega"):
+        assert np.array_equal(runs[0].state()[key], runs[1].state()[key]), key
+    o0, o1 = runs[0].observables(), runs[1].observables()
+    for f in ("steps_pp", "steps_floor", "steps_multi", "begun_pp", "begun_floor", "energy_sum"):
+        assert np.array_equal(getattr(o0, f), getattr(o1, f)), f
+    assert o0.begun_pp.sum() + o0.begun_floor.sum() > 0  # contacts happened
+
+
 def test_fused_batch_replica_equals_the_system_alone(table61):
     """Issue 4's batched-equals-single check on the fused path: each replica of a batch (own
     angle, material, seed) follows the trajectory of the same system run alone, bit for bit."""

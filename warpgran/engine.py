@@ -202,6 +202,10 @@ class Simulation:
     #: at 256, 1.7x at 512, 0.69x at 1000 (one block per system; the all-pairs rebuild and a single
     #: block per GPU leave it latency-bound).
     FUSED_MAX_N = {"cpu": 1024, "cuda": 512}
+    #: On the CPU the fused kernel's integrator pass and list search run as native loops clang
+    #: vectorises (warpgran.native; 1.1-1.3x on the long slope, the same bits); False: the
+    #: kernel-language loops (the reference the tests compare with).
+    FUSED_NATIVE = True
     FUSED_MAX_B = 256
 
     PATHS = ("auto", "graph", "fused")
@@ -252,8 +256,9 @@ class Simulation:
                                             self.integrator, int(fused_block))
             else:
                 self.fused_lanes = int(min(self.FUSED_MAX_B, 32 * math.ceil(n_max / 32))) if self.device.is_cuda else 1
+                # native loops on the CPU (vectorised; the same bits: tests/test_fused.py)
                 self.kf = K.get_fused(self.precision, self.tangential, self.scene.floor.kind, self.sliding,
-                                      self.integrator)
+                                      self.integrator, native=self.device.is_cpu and self.FUSED_NATIVE)
             self.fused_kernel = fused
         return path
 

@@ -1173,7 +1173,8 @@ class FusedSet:
 
 
 @functools.cache
-def get_fused(precision: str, tangential: bool, floor: str, sliding: str, integrator: str) -> FusedSet:
+def get_fused(precision: str, tangential: bool, floor: str, sliding: str, integrator: str,
+              native: bool = False) -> FusedSet:
     """The fused multi-step kernel of one physics configuration and integrator (cached).
 
     Bit-for-bit the arithmetic of the per-disk kernels (the same wp.funcs), so with the same
@@ -1187,20 +1188,27 @@ def get_fused(precision: str, tangential: bool, floor: str, sliding: str, integr
     real, vec2 = ks.real, ks.vec2
     F = ks.funcs
     min_image, wrap_position, disk_forces = F["min_image"], F["wrap_position"], F["disk_forces"]
-    gear_predicted, verlet_half_kick = F["gear_predicted"], F["verlet_half_kick"]
+    accel, energy = F["accel"], F["energy"]
+    gear_predicted, gear_corrected, verlet_half_kick = F["gear_predicted"], F["gear_corrected"], F["verlet_half_kick"]
     gear_coefs = F["gear_coefs"]
     acc = accessors(precision)
     ld_v, ld_r, ld_i, ld_l, ld_d = acc["ld_v"], acc["ld_r"], acc["ld_i"], acc["ld_l"], acc["ld_d"]
     st_v, st_r, st_i, st_l, st_d = acc["st_v"], acc["st_r"], acc["st_i"], acc["st_l"], acc["st_d"]
+    ab2_updated = F["ab2_updated"]
+    NATIVE = bool(native)
     GEAR = integrator == "gear3"
     SPIN = bool(tangential)  # as in get_kernels: no torque without the tangential force
-    from . import native  # (imports this module's constants)
+    AB2 = integrator == "ab2"
+    if NATIVE:
+        from . import native as nat  # (imports this module's constants)
 
-    integrate_native = native.integrator_block(precision, integrator, SPIN)
-    rebuild_native = native.rebuild_block(precision)
+        integrate_native = nat.integrator_block(precision, integrator, SPIN)
+        rebuild_native = nat.rebuild_block(precision)
+    else:
+        integrate_native = rebuild_native = None  # (in wp.static(NATIVE) branches only)
     AB2 = integrator == "ab2"
     VERLET = integrator == "verlet"
-    tag = f"{precision}_{'t' if tangential else 'n'}_{floor}_{sliding}_{integrator}"
+    tag = f"{precision}_{'t' if tangential else 'n'}_{floor}_{sliding}_{integrator}{'_native' if NATIVE else ''}"
     mod = f"warpgran_fused_{tag}"
     kernel = functools.partial(wp.kernel, module=mod, enable_backward=False)
     func = functools.partial(wp.func, module=mod)
@@ -1211,6 +1219,30 @@ def get_fused(precision: str, tangential: bool, floor: str, sliding: str, integr
         d = min_image(p - p_ref, L, Ly)
         if wp.dot(d, d) > half_skin * half_skin:
             st_l(rep_flag, 2 * rep + int(due % wp.int64(2)), due)
+
+    @func
+    def rebuild_disk(i: int, lo: int, hi: int, x: wp.array(dtype=vec2), radius: wp.array(dtype=real),
+                     L: real, Ly: real, skin: real, max_nbr: int, nbr: wp.array(dtype=wp.int32),
+                     nbr_count: wp.array(dtype=wp.int32), x_ref: wp.array(dtype=vec2),
+                     errors: wp.array(dtype=wp.int32)):
+        """Verlet list of disk i: every disk j of its replica with |r_ij| < r_i + r_j + skin."""
+        p = ld_v(x, i)
+        ri = ld_r(radius, i)
+        count = int(0)
+        for j in range(lo, hi):
+            if j != i:
+                d = min_image(p - ld_v(x, j), L, Ly)
+                rl = ri + ld_r(radius, j) + skin
+                if wp.dot(d, d) < rl * rl:
+                    if count < max_nbr:
+                        st_i(nbr, i * max_nbr + count, j)
+                    count += 1
+        if count > max_nbr:
+            wp.atomic_add(errors, ERR_NEIGHBOR_OVERFLOW, 1)
+            errors[N_ERRORS + ERR_NEIGHBOR_OVERFLOW] = i
+            count = max_nbr
+        st_i(nbr_count, i, count)
+        st_v(x_ref, i, p)
 
     @kernel
     def fused_steps(
@@ -1315,7 +1347,11 @@ def get_fused(precision: str, tangential: bool, floor: str, sliding: str, integr
             # every lane reads the request after the barrier that ended the last position writes,
             # and the next write comes after the force barrier below: all lanes agree
             if ld_l(rep_flag, 2 * rep + par) == gstep or (s == 0 and pending != 0):
-                rebuild_native(lo, hi, lane, B, x, radius, L, Ly, skin, max_nbr, nbr, nbr_count, x_ref, errors)
+                if wp.static(NATIVE):
+                    rebuild_native(lo, hi, x, radius, L, Ly, skin, max_nbr, nbr, nbr_count, x_ref, errors)
+                else:
+                    for i in range(lo + lane, hi, B):
+                        rebuild_disk(i, lo, hi, x, radius, L, Ly, skin, max_nbr, nbr, nbr_count, x_ref, errors)
                 if lane == 0:
                     wp.atomic_add(n_builds, 0, wp.int64(1))
                 # no barrier: a lane's forces read only its own disks' lists
@@ -1327,19 +1363,83 @@ def get_fused(precision: str, tangential: bool, floor: str, sliding: str, integr
                     obs_pp_begun, obs_fl_begun, errors,
                 )
             block_sync()
-            last = 0
-            if s == nsteps - 1:
-                last = 1
+            last = s == nsteps - 1
             due = gstep + wp.int64(1)
-            # the integrator pass over the replica's disks (native loop: vectorised on the CPU)
-            if wp.static(GEAR):
-                far = integrate_native(lo, hi, lane, B, last, f, tau, inv_mass, inv_inertia, mass, inertia, g,
-                                       gcoef, L, Ly, half_skin, x, v, a, b, w, alpha, beta3, x_ref, obs_energy)
+            if wp.static(NATIVE):
+                # the integrator pass as one native loop over the replica's disks (vectorised on the CPU)
+                lastflag = 0
+                if last:
+                    lastflag = 1
+                far = int(0)
+                if wp.static(GEAR):
+                    far = integrate_native(lo, hi, lastflag, f, tau, inv_mass, inv_inertia, mass, inertia, g,
+                                           gcoef, L, Ly, half_skin, x, v, a, b, w, alpha, beta3, x_ref, obs_energy)
+                else:
+                    far = integrate_native(lo, hi, lastflag, f, tau, inv_mass, inv_inertia, mass, inertia, g,
+                                           dt, L, Ly, half_skin, x, v, a, w, alpha, x_ref, obs_energy)
+                if far != 0:  # (the value each disk's request_rebuild would store)
+                    st_l(rep_flag, 2 * rep + int(due % wp.int64(2)), due)
             else:
-                far = integrate_native(lo, hi, lane, B, last, f, tau, inv_mass, inv_inertia, mass, inertia, g,
-                                       dt, L, Ly, half_skin, x, v, a, w, alpha, x_ref, obs_energy)
-            if far != 0:
-                st_l(rep_flag, 2 * rep + int(due % wp.int64(2)), due)
+                for i in range(lo + lane, hi, B):
+                    if wp.static(GEAR):
+                        xc, vc, ac, bc, wc, alc, btc = gear_corrected(
+                            ld_v(f, i), ld_r(tau, i), ld_r(inv_mass, i), ld_r(inv_inertia, i), g, ld_v(x, i), ld_v(v, i), ld_v(a, i), ld_v(b, i), ld_r(w, i), ld_r(alpha, i),
+                            ld_r(beta3, i), gcoef, L, Ly,
+                        )
+                        st_d(obs_energy, i, ld_d(obs_energy, i) + wp.float64(energy(ld_r(mass, i), ld_r(inertia, i), vc, wc)))
+                        if last:
+                            st_v(x, i, xc)
+                            st_v(v, i, vc)
+                            st_v(a, i, ac)
+                            if wp.static(SPIN):
+                                st_r(w, i, wc)
+                            if wp.static(SPIN):
+                                st_r(alpha, i, alc)
+                        else:
+                            xp, vp, ap, wpr, alp = gear_predicted(xc, vc, ac, bc, wc, alc, btc, gcoef, L, Ly)
+                            st_v(x, i, xp)
+                            request_rebuild(xp, ld_v(x_ref, i), L, Ly, half_skin, rep_flag, rep, due)
+                            st_v(v, i, vp)
+                            st_v(a, i, ap)
+                            if wp.static(SPIN):
+                                st_r(w, i, wpr)
+                            if wp.static(SPIN):
+                                st_r(alpha, i, alp)
+                        st_v(b, i, bc)
+                        if wp.static(SPIN):
+                            st_r(beta3, i, btc)
+                    if wp.static(AB2):
+                        xn, vn, wn, an, al = ab2_updated(ld_v(f, i), ld_r(tau, i), ld_r(inv_mass, i), ld_r(inv_inertia, i), g, ld_v(x, i), ld_v(v, i), ld_r(w, i),
+                                                         ld_v(a, i), ld_r(alpha, i), dt, L, Ly)
+                        st_v(x, i, xn)
+                        request_rebuild(xn, ld_v(x_ref, i), L, Ly, half_skin, rep_flag, rep, due)
+                        st_v(v, i, vn)
+                        if wp.static(SPIN):
+                            st_r(w, i, wn)
+                        st_v(a, i, an)
+                        if wp.static(SPIN):
+                            st_r(alpha, i, al)
+                        st_d(obs_energy, i, ld_d(obs_energy, i) + wp.float64(energy(ld_r(mass, i), ld_r(inertia, i), vn, wn)))
+                    if wp.static(VERLET):
+                        an = accel(ld_v(f, i), ld_r(inv_mass, i), g)
+                        aln = ld_r(tau, i) * ld_r(inv_inertia, i)
+                        vn, wn = verlet_half_kick(ld_v(v, i), ld_r(w, i), an, aln, dt)
+                        st_v(a, i, an)
+                        if wp.static(SPIN):
+                            st_r(alpha, i, aln)
+                        st_d(obs_energy, i, ld_d(obs_energy, i) + wp.float64(energy(ld_r(mass, i), ld_r(inertia, i), vn, wn)))
+                        if last:
+                            st_v(v, i, vn)
+                            if wp.static(SPIN):
+                                st_r(w, i, wn)
+                        else:
+                            vh, wh = verlet_half_kick(vn, wn, an, aln, dt)
+                            st_v(v, i, vh)
+                            if wp.static(SPIN):
+                                st_r(w, i, wh)
+                            xn = wrap_position(ld_v(x, i) + dt * vh, L, Ly)
+                            st_v(x, i, xn)
+                            request_rebuild(xn, ld_v(x_ref, i), L, Ly, half_skin, rep_flag, rep, due)
             block_sync()
 
     @kernel

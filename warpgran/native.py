@@ -3,8 +3,8 @@
 Warp generates one thread's code per call, so a loop written in the kernel language runs one
 disk at a time. On the CPU, where one lane runs a whole replica (``B = 1``), these snippets give
 clang a plain unit-stride loop over raw ``__restrict__`` pointers that it vectorises (AVX2 /
-AVX-512 with Warp's default ``-march=native``); on CUDA the same snippet runs the lane-strided
-loop of the Python version. Measured on the 2-core AMD EPYC VM (one core): the Gear3
+AVX-512 with Warp's default ``-march=native``). CPU only: CUDA runs one disk per lane and keeps
+the kernel-language loops (``kernels.get_fused(native=False)``). Measured on the 2-core AMD EPYC VM (one core): the Gear3
 corrector-predictor pass over 1000 disks 1.7x faster, the all-pairs Verlet-list search 5x
 (``docs/performance.md``, session 5).
 
@@ -44,16 +44,10 @@ auto fold = [](R dd, R LL) -> R {{
 }};
 """
 
-# run body(i) over the replica's disks: unit stride (vectorised) on the CPU, lane-strided on CUDA
+# run body(i) over the replica's disks, unit stride (the CPU's one lane per replica)
 _LOOP = """
-if (B == 1) {
-#if !defined(__CUDA_ARCH__)
 #pragma clang loop vectorize(enable) interleave(enable)
-#endif
-  for (int i = lo; i < hi; ++i) body(i);
-} else {
-  for (int i = lo + lane; i < hi; i += B) body(i);
-}
+for (int i = lo; i < hi; ++i) body(i);
 """
 
 _STATE_PTRS = """
@@ -216,9 +210,7 @@ auto body = [&](int i) {{
   for (int j0 = lo; j0 < hi; j0 += 64) {{
     const int j1 = j0 + 64 < hi ? j0 + 64 : hi;
     int nh = 0;
-#if !defined(__CUDA_ARCH__)
 #pragma clang loop vectorize(enable) interleave(enable)
-#endif
     for (int j = j0; j < j1; ++j) nh += hit(j);
     if (nh) {{
       for (int j = j0; j < j1; ++j) {{
@@ -230,14 +222,14 @@ auto body = [&](int i) {{
     }}
   }}
   if (count > max_nbr) {{
-    wp::atomic_add(EC + {ERR}, 1);
+    EC[{ERR}] += 1;  // (one thread: the CPU)
     EC[{NERR} + {ERR}] = i;
     count = max_nbr;
   }}
   NC[i] = count;
   XR[2 * i] = px; XR[2 * i + 1] = py;
 }};
-for (int i = lo + lane; i < hi; i += B) body(i);
+for (int i = lo; i < hi; ++i) body(i);
 """
 
 
@@ -260,7 +252,7 @@ _keyed = _Keyed()
 
 @functools.cache
 def integrator_block(precision: str, integrator: str, spin: bool):
-    """func(lo, hi, lane, B, last, ...) -> int: one integrator pass of the fused kernel over the
+    """func(lo, hi, last, ...) -> int: one integrator pass of the fused kernel over the
     disks [lo, hi) (the corrector and the next step's predictor for Gear3, unless ``last``; the
     AB2 update; Verlet's kick and the next kick-drift unless ``last``); ``spin``: omega, alpha
     (and alpha') are integrated and stored. Returns 1 if a disk moved more than half the skin
@@ -280,7 +272,7 @@ def integrator_block(precision: str, integrator: str, spin: bool):
 
     if gear:
         @_keyed.func_native(snippet, key)
-        def gear_stub(lo: int, hi: int, lane: int, B: int, last: int, f: wp.array(dtype=vec2),
+        def gear_stub(lo: int, hi: int, last: int, f: wp.array(dtype=vec2),
                       tau: wp.array(dtype=real), inv_mass: wp.array(dtype=real), inv_inertia: wp.array(dtype=real),
                       mass: wp.array(dtype=real), inertia: wp.array(dtype=real), g: vec2, gc: vec6, L: real,
                       Ly: real, half_skin: real, x: wp.array(dtype=vec2), v: wp.array(dtype=vec2),
@@ -290,7 +282,7 @@ def integrator_block(precision: str, integrator: str, spin: bool):
         return gear_stub
 
     @_keyed.func_native(snippet, key)
-    def step_stub(lo: int, hi: int, lane: int, B: int, last: int, f: wp.array(dtype=vec2),
+    def step_stub(lo: int, hi: int, last: int, f: wp.array(dtype=vec2),
                   tau: wp.array(dtype=real), inv_mass: wp.array(dtype=real), inv_inertia: wp.array(dtype=real),
                   mass: wp.array(dtype=real), inertia: wp.array(dtype=real), g: vec2, dt: real, L: real, Ly: real,
                   half_skin: real, x: wp.array(dtype=vec2), v: wp.array(dtype=vec2), a: wp.array(dtype=vec2),
@@ -301,8 +293,8 @@ def integrator_block(precision: str, integrator: str, spin: bool):
 
 @functools.cache
 def rebuild_block(precision: str):
-    """func(lo, hi, lane, B, x, radius, L, Ly, skin, max_nbr, nbr, nbr_count, x_ref, errors):
-    the Verlet list of the disks lo + lane, lo + lane + B, ... of the replica [lo, hi): every disk j
+    """func(lo, hi, x, radius, L, Ly, skin, max_nbr, nbr, nbr_count, x_ref, errors): the Verlet
+    list of every disk of the replica [lo, hi): every disk j
     of the replica with |r_ij| < r_i + r_j + skin, in ascending j (the order of the lane kernel)."""
     if precision not in _CTYPE:
         raise ValueError(f"precision = {precision!r}: allowed 'float64', 'float32'")
@@ -310,7 +302,7 @@ def rebuild_block(precision: str):
     snippet = _REBUILD.format(R=_CTYPE[precision], ERR=ERR_NEIGHBOR_OVERFLOW, NERR=N_ERRORS)
 
     @_keyed.func_native(snippet, f"native_rebuild_{precision}")
-    def rebuild_stub(lo: int, hi: int, lane: int, B: int, x: wp.array(dtype=vec2), radius: wp.array(dtype=real),
+    def rebuild_stub(lo: int, hi: int, x: wp.array(dtype=vec2), radius: wp.array(dtype=real),
              L: real, Ly: real, skin: real, max_nbr: int, nbr: wp.array(dtype=wp.int32),
              nbr_count: wp.array(dtype=wp.int32), x_ref: wp.array(dtype=vec2),
              errors: wp.array(dtype=wp.int32)): ...
