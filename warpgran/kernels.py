@@ -1204,8 +1204,9 @@ def get_fused(precision: str, tangential: bool, floor: str, sliding: str, integr
 
         integrate_native = nat.integrator_block(precision, integrator, SPIN)
         rebuild_native = nat.rebuild_block(precision)
+        touches = nat.contact_candidate(precision, floor)
     else:
-        integrate_native = rebuild_native = None  # (in wp.static(NATIVE) branches only)
+        integrate_native = rebuild_native = touches = None  # (in wp.static(NATIVE) branches only)
     AB2 = integrator == "ab2"
     VERLET = integrator == "verlet"
     tag = f"{precision}_{'t' if tangential else 'n'}_{floor}_{sliding}_{integrator}{'_native' if NATIVE else ''}"
@@ -1355,7 +1356,15 @@ def get_fused(precision: str, tangential: bool, floor: str, sliding: str, integr
                 if lane == 0:
                     wp.atomic_add(n_builds, 0, wp.int64(1))
                 # no barrier: a lane's forces read only its own disks' lists
+            n_all = x.shape[0]
             for i in range(lo + lane, hi, B):
+                if wp.static(NATIVE):
+                    # a disk that touches nothing: contact_sum's result for it, without its set-up
+                    if touches(i, x, radius, nbr, nbr_count, max_nbr, L, Ly, floor_radius) == 0:
+                        st_v(f, i, vec2(real(0.0), real(0.0)))
+                        st_r(tau, i, real(0.0))
+                        st_i(c_count, (1 - par) * n_all + i, 0)
+                        continue
                 disk_forces(
                     i, par, radius, mass, replica, rep_kn, rep_etan, rep_kt, rep_etat, rep_mu, L, Ly,
                     floor_n, floor_spacing, floor_radius, floor_mass, dt, lead, 1, K, x, v, w, nbr, nbr_count,

@@ -307,3 +307,54 @@ def rebuild_block(precision: str):
              nbr_count: wp.array(dtype=wp.int32), x_ref: wp.array(dtype=vec2),
              errors: wp.array(dtype=wp.int32)): ...
     return rebuild_stub
+
+
+# Does disk i touch anything this step? The conditions under which kernels.contact_sum adds a
+# contact: a list neighbour with |min_image(x_i - x_j)|^2 < (r_i + r_j)^2, or the floor's reach
+# (flat: y_i < r_i; bumpy: y_i < r_i + r_floor, a superset of its contacts). A disk that touches
+# nothing gets exactly what contact_sum returns for it (F = +0, tau = +0, no slots, no counts)
+# without the force routine's set-up.
+_CANDIDATE = """
+typedef {R} R;
+auto fold = [](R dd, R LL) -> R {{
+  R hh = R(0.5) * LL;
+  if (dd > hh) return dd - LL;
+  if (dd < -hh) return dd + LL;
+  return dd;
+}};
+const R* __restrict__ X = (const R*)x.data;
+const R* __restrict__ RA = (const R*)radius.data;
+const int* __restrict__ NB = (const int*)nbr.data;
+const R px = X[2 * i], py = X[2 * i + 1], ri = RA[i];
+{FLOOR}
+const int n = ((const int*)nbr_count.data)[i];
+for (int q = 0; q < n; ++q) {{
+  const int j = NB[i * max_nbr + q];
+  R dx = fold(px - X[2 * j], L);
+  R dy = py - X[2 * j + 1];
+  if (Ly > R(0.0)) dy = fold(dy, Ly);
+  const R rs = ri + RA[j];
+  if (dx * dx + dy * dy < rs * rs) return 1;
+}}
+return 0;
+"""
+
+_FLOOR_TEST = {"none": "", "flat": "if (py < ri) return 1;", "bumpy": "if (py < ri + floor_radius) return 1;"}
+
+
+@functools.cache
+def contact_candidate(precision: str, floor: str):
+    """func(i, x, radius, nbr, nbr_count, max_nbr, L, Ly, floor_radius) -> int: 1 if disk i may
+    touch a disk or the floor this step (kernels.contact_sum's conditions), else 0."""
+    if precision not in _CTYPE:
+        raise ValueError(f"precision = {precision!r}: allowed 'float64', 'float32'")
+    if floor not in _FLOOR_TEST:
+        raise ValueError(f"floor = {floor!r}: allowed 'none', 'flat', 'bumpy'")
+    real, vec2 = (wp.float64, wp.vec2d) if precision == "float64" else (wp.float32, wp.vec2f)
+    snippet = _CANDIDATE.format(R=_CTYPE[precision], FLOOR=_FLOOR_TEST[floor])
+
+    @_keyed.func_native(snippet, f"native_candidate_{precision}_{floor}")
+    def candidate_stub(i: int, x: wp.array(dtype=vec2), radius: wp.array(dtype=real), nbr: wp.array(dtype=wp.int32),
+                       nbr_count: wp.array(dtype=wp.int32), max_nbr: int, L: real, Ly: real,
+                       floor_radius: real) -> int: ...
+    return candidate_stub
