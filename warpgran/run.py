@@ -400,10 +400,10 @@ def _resume_settings(overrides, stored) -> list[str]:
 
 def _segment(sim) -> dict:
     """One segment of a (resumed) run: where it started and what ran it, the card by name (a
-    GPU number is only comparable with the card that gave it)."""
-    import warp as wp
-
-    return {"from_step": int(sim.step), "device": str(sim.device), "device_name": wp.get_device(sim.device).name,
+    GPU number is only comparable with the card that gave it; the event-driven engine's device
+    is a plain name)."""
+    name = getattr(sim.device, "name", None) or str(sim.device)
+    return {"from_step": int(sim.step), "device": str(sim.device), "device_name": name,
             "path": sim.physics.get("path"), "fused_kernel": sim.physics.get("fused_kernel"),
             "started": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
 
