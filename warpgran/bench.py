@@ -30,13 +30,15 @@ import argparse
 import json
 import math
 import os
-import platform
 import resource
 import sys
 import tempfile
 import time
 
 import numpy as np
+import warp as wp
+
+from .devices import describe
 
 SCENES = ("long_slope", "collisional", "phase_batch", "dense_pack")
 
@@ -100,7 +102,7 @@ def run_warpgran(name, device, precision, integrator, steps, warmup, n=None, see
     return {
         "engine": "warpgran",
         "scene": name,
-        "device": str(sim.device) + (f" ({sim.device.name})" if sim.device.is_cuda else f" ({platform.processor() or platform.machine()})"),
+        "device": f"{sim.device} ({describe(sim.device)})",
         "precision": precision,
         "integrator": integrator,
         "path": sim.path + (f":{sim.fused_kernel}" if sim.fused_kernel else ""),
@@ -139,7 +141,7 @@ def run_lammps_scene(name, steps, warmup, nprocs, seed=0) -> dict:
     return {
         "engine": f"lammps ({nprocs} rank{'s' if nprocs > 1 else ''})",
         "scene": name,
-        "device": f"cpu ({platform.processor() or platform.machine()})",
+        "device": f"cpu ({describe(wp.get_device('cpu'))})",
         "precision": "float64",
         "integrator": "velocity verlet (nve/sphere)",
         "n_flowing": int(sc.n),

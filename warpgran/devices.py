@@ -74,3 +74,23 @@ def resolve_device(spec: str):
             yield dev
     else:
         yield spec
+
+
+def describe(device) -> str:
+    """The card or processor behind a device, for the record beside every number: a CUDA
+    device's name ("NVIDIA H100 80GB HBM3"), the CPU's model name from /proc/cpuinfo (else the
+    machine type); a device that is not Warp's (the event-driven engine's) as it names itself."""
+    import platform
+
+    if getattr(device, "is_cuda", False):
+        return device.name
+    if getattr(device, "is_cpu", False):
+        try:
+            with open("/proc/cpuinfo") as fh:
+                for line in fh:
+                    if line.startswith("model name"):
+                        return line.split(":", 1)[1].strip()
+        except OSError:
+            pass
+        return platform.processor() or platform.machine()
+    return str(device)

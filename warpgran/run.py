@@ -402,8 +402,9 @@ def _segment(sim) -> dict:
     """One segment of a (resumed) run: where it started and what ran it, the card by name (a
     GPU number is only comparable with the card that gave it; the event-driven engine's device
     is a plain name)."""
-    name = getattr(sim.device, "name", None) or str(sim.device)
-    return {"from_step": int(sim.step), "device": str(sim.device), "device_name": name,
+    from .devices import describe
+
+    return {"from_step": int(sim.step), "device": str(sim.device), "device_name": describe(sim.device),
             "path": sim.physics.get("path"), "fused_kernel": sim.physics.get("fused_kernel"),
             "started": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
 
