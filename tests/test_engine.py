@@ -166,6 +166,24 @@ def test_bad_scenes():
         S.Floor("bumpy", n_s=2)
 
 
+def test_overlap_check_scales_to_large_scenes():
+    """The set-up checks (eq. 6.1's placement, the overlap test) grow as N: a 200000-disk gas
+    with one planted overlap (an N x N distance matrix would need 640 GB) and its periodic
+    images across both edges; a 20000-disk slope (the placement compares each disk with the
+    few placed within reach, the same draws as comparing with all)."""
+    gas = S.gas(200000, 600.0, 500.0, seed=2, diameters=(0.8, 1.0))
+    assert gas.overlaps() == []
+    gas.x[7] = gas.x[123456] + [0.3, 0.0]
+    gas.x[99, :] = [0.05, 250.0]
+    gas.x[100, :] = [599.9, 250.0]  # 0.15 apart through the x period
+    gas.x[5, :] = [300.0, 0.02]
+    gas.x[6, :] = [300.0, 499.95]  # through the y period
+    found = {(i, j) for i, j, _ in gas.overlaps()}
+    assert {(7, 123456), (99, 100), (5, 6)} <= found
+    slope = S.slope(20000, 0.45, floor="bumpy", n_s=10000, seed=3)  # 2 disks per unit length
+    assert slope.overlaps() == []
+
+
 def test_thesis_initial_condition():
     sc = S.slope(1000, 0.45, floor="bumpy", n_s=1000, alpha=3.5, seed=4)
     assert sc.L == pytest.approx(1002.0)

@@ -165,34 +165,70 @@ class Scene:
             self.x[:, 1] = np.mod(self.x[:, 1], self.Ly)
 
     def overlaps(self, tol: float = 0.0) -> list[tuple[int, int, float]]:
-        """Pairs (i, j, overlap) of disks (and floor, j = -1) that overlap by more than tol."""
+        """Pairs (i, j, overlap) of disks (and floor, j = -1) that overlap by more than tol.
+        Candidate pairs come from a k-d tree (scipy's cKDTree, periodic in x and, if Ly is set,
+        in y): memory and time grow as N, not N^2 (a million-disk scene is checked in seconds)."""
+        from scipy.spatial import cKDTree
+
         out = []
         r = 0.5 * self.diameter
+        if self.n == 0:
+            return out
+        reach = 2.0 * float(r.max())
+        y_all = np.concatenate([self.x[:, 1], self.floor.disk_positions()[:, 1]]) if self.floor.kind == "bumpy" else self.x[:, 1]
+        y_min = float(y_all.min()) - 1.0
+        y_box = float(y_all.max() - y_min) + 4.0 * reach + 2.0
+
+        def tree(p):
+            # periodic box for the tree: x in [0, L); y periodic in [0, Ly), else a box so tall
+            # that no pair is closer through its wrap than directly
+            q = np.array(p, dtype=float)
+            q[:, 0] = np.mod(q[:, 0], self.L)
+            if self.Ly is not None:
+                q[:, 1] = np.mod(q[:, 1], self.Ly)
+                box = (self.L, self.Ly)
+            else:
+                q[:, 1] -= y_min
+                box = (self.L, y_box)
+            q = np.minimum(q, np.nextafter(np.asarray(box), 0.0))  # (mod may round up to the box)
+            return cKDTree(q, boxsize=box), q
+
         for rep in range(self.n_replicas):
             idx = np.flatnonzero(self.replica == rep)
-            if idx.size == 0:
+            if idx.size < 2:
                 continue
-            p = self.x[idx]
-            d = p[:, None, :] - p[None, :, :]
-            d[..., 0] -= self.L * np.round(d[..., 0] / self.L)
+            t, _ = tree(self.x[idx])
+            pairs = t.query_pairs(reach + max(tol, 0.0), output_type="ndarray")
+            if pairs.size == 0:
+                continue
+            a, b = idx[pairs[:, 0]], idx[pairs[:, 1]]
+            d = self.x[a] - self.x[b]
+            d[:, 0] -= self.L * np.round(d[:, 0] / self.L)
             if self.Ly is not None:
-                d[..., 1] -= self.Ly * np.round(d[..., 1] / self.Ly)
-            dist = np.sqrt((d**2).sum(-1))
-            ov = r[idx][:, None] + r[idx][None, :] - dist
-            iu = np.triu_indices(idx.size, 1)
-            bad = ov[iu] > tol
-            for a, b, o in zip(idx[iu[0][bad]], idx[iu[1][bad]], ov[iu][bad]):
-                out.append((int(a), int(b), float(o)))
+                d[:, 1] -= self.Ly * np.round(d[:, 1] / self.Ly)
+            ov = r[a] + r[b] - np.sqrt((d**2).sum(-1))
+            order = np.lexsort((b, a))
+            for k in order[ov[order] > tol]:
+                i, j = (a[k], b[k]) if a[k] < b[k] else (b[k], a[k])
+                out.append((int(i), int(j), float(ov[k])))
         if self.floor.kind == "flat":
             for i in np.flatnonzero(r - self.x[:, 1] > tol):
                 out.append((int(i), -1, float(r[i] - self.x[i, 1])))
         elif self.floor.kind == "bumpy":
             f = self.floor.disk_positions()
-            d = self.x[:, None, :] - f[None, :, :]
-            d[..., 0] -= self.L * np.round(d[..., 0] / self.L)
-            ov = r[:, None] + 0.5 * self.floor.diameter - np.sqrt((d**2).sum(-1))
-            for i in np.flatnonzero(ov.max(axis=1) > tol):
-                out.append((int(i), -1, float(ov[i].max())))
+            rf = 0.5 * self.floor.diameter
+            near = np.flatnonzero(self.x[:, 1] < r + rf + max(tol, 0.0))
+            if near.size:
+                tf, _ = tree(f)
+                _, qn = tree(self.x[near])
+                for i, cand in zip(near, tf.query_ball_point(qn, r[near] + rf + max(tol, 0.0))):
+                    if not cand:
+                        continue
+                    d = self.x[i] - f[cand]
+                    d[:, 0] -= self.L * np.round(d[:, 0] / self.L)
+                    ov = r[i] + rf - np.sqrt((d**2).sum(-1))
+                    if ov.max() > tol:
+                        out.append((int(i), -1, float(ov.max())))
         return out
 
     def check_no_overlap(self, tol: float = 1e-12) -> None:
@@ -340,14 +376,25 @@ def _place_heights(rng, x, r, y0, alpha, L, tries: int = 1000) -> None:
     """y_i = y0 + alpha xi_i (eq. 6.1), redrawing xi_i while disk i overlaps one placed before."""
     y0 = np.broadcast_to(np.asarray(y0, dtype=np.float64), r.shape)
     n = x.shape[0]
+    xs = x[:, 0]
+    ordered = bool(np.all(np.diff(xs) >= 0))  # (x_i = (L/N)(i - 1): the callers' case)
+    reach = 2.0 * float(r.max()) + 1e-9
     for i in range(n):
+        # the disks placed before that can touch disk i: within reach in x, also across the period
+        # (the same test on fewer disks: the same draws as checking all of them, in O(N) in all)
+        if ordered:
+            lo = np.searchsorted(xs[:i], xs[i] - reach)
+            wrap = np.searchsorted(xs[:i], xs[i] + reach - L)
+            near = np.r_[0:min(wrap, lo), lo:i]
+        else:
+            near = np.arange(i)
         for _ in range(tries):
             x[i, 1] = y0[i] + alpha * rng.random()
             if i == 0:
                 break
-            d = x[:i] - x[i]
+            d = x[near] - x[i]
             d[:, 0] -= L * np.round(d[:, 0] / L)
-            if np.all((d**2).sum(1) >= (r[:i] + r[i] + 1e-9) ** 2):
+            if np.all((d**2).sum(1) >= (r[near] + r[i] + 1e-9) ** 2):
                 break
         else:
             raise ParameterError(
