@@ -92,7 +92,7 @@ class Simulation:
         path: "graph" (per-disk kernels, a graph of launches per block of steps: any size),
             "fused" (one kernel per block of steps, one thread block per replica: small systems,
             see :func:`warpgran.kernels.get_fused`) or "auto" (fused when every replica has at most
-            :attr:`FUSED_MAX_N` disks on this device, else graph: 1024 on the CPU, 512 on CUDA).
+            :attr:`FUSED_MAX_N` disks on this device, else graph: 4096 on the CPU, 512 on CUDA).
         fused: which fused kernel: "lane" (one thread per disk, its state in registers, one
             barrier per step: :func:`warpgran.kernels.get_fused_lanes`; CUDA, replicas of at most
             1024 disks), "loop" (lanes loop over their disks, two barriers per step:
@@ -196,12 +196,13 @@ class Simulation:
 
     #: largest replica (disks) the automatic choice runs on the fused per-system kernel: on the CPU
     #: its all-pairs list rebuild (O(N^2) per rebuild, one lane per replica) loses to the cell list
-    #: for large systems: long slope (Gear3, CPU, session 4) fused/graph = 1.14x at 1000 disks,
-    #: 0.73x at 4000, 0.37x at 16000. On a GPU one thread block of up to FUSED_MAX_B lanes runs a
+    #: for large systems. With the native loops (session 5; Gear3, one core, docs/performance.md)
+    #: fused/graph = 1.84x / 1.40x / 1.09x at 1000 / 4000 / 16000 disks on the long slope, and
+    #: 1.54x / 1.06x / 0.41x in a hot gas rebuilding its list every ~160 steps. On a GPU one thread block of up to FUSED_MAX_B lanes runs a
     #: replica. Measured (docs/performance.md, NVIDIA H100): fused/graph = 3.7x at 128 disks, 3.3x
     #: at 256, 1.7x at 512, 0.69x at 1000 (one block per system; the all-pairs rebuild and a single
     #: block per GPU leave it latency-bound).
-    FUSED_MAX_N = {"cpu": 1024, "cuda": 512}
+    FUSED_MAX_N = {"cpu": 4096, "cuda": 512}
     #: On the CPU the fused kernel's integrator pass and list search run as native loops clang
     #: vectorises (warpgran.native; 1.1-1.3x on the long slope, the same bits); False: the
     #: kernel-language loops (the reference the tests compare with).

@@ -18,9 +18,10 @@ CONF_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__
 SCALES = ("ci", "quick", "thesis")
 
 # rough rates for the estimate (docs/performance.md): steps/s are launch-bound for small systems.
-# CPU, one core, session 4 (raw indexing, fused path up to 1024 disks): 1e6 steps/s for 50 disks,
-# 4.3e7 particle-steps/s for the 1000-disk slope on an idle core; taken lower for a busy machine
-CPU_STEPS_PER_S, CPU_PARTICLE_STEPS_PER_S = 5e5, 3e7
+# CPU, one core, session 5 (native loops, fused path up to 4096 disks): 0.9-1.2e6 steps/s for 50
+# disks, 6.5-6.9e7 particle-steps/s for the 1000-disk slope on an idle core (Gear3); taken lower
+# for a busy machine
+CPU_STEPS_PER_S, CPU_PARTICLE_STEPS_PER_S = 6e5, 4e7
 GPU_STEPS_PER_S, GPU_PARTICLE_STEPS_PER_S = 6e4, 4e9  # the graph path (NVIDIA H100)
 # the fused path (replicas of <= Simulation.FUSED_MAX_N["cuda"] disks): 2.6e5 steps/s for one
 # 50-disk system, 1.2e5 for the 630-replica phase diagram (H100)
