@@ -187,9 +187,11 @@ def test_fused_detects_overflow_and_divergence(table61):
 def test_automatic_path_choice(table61):
     small = Simulation(S.slope(20, 0.45, floor="bumpy", n_s=20, seed=0), table61, dt=1e-4)
     assert small.path == "fused"
-    big = Simulation(S.slope(1100, 0.45, floor="bumpy", n_s=1100, seed=0), table61, dt=1e-4)
+    thesis = Simulation(S.slope(1000, 0.45, floor="bumpy", n_s=1000, seed=0), table61, dt=1e-4)
+    assert thesis.path == "fused"  # the thesis' long slope runs fused
+    big = Simulation(S.slope(4100, 0.45, floor="bumpy", n_s=4100, seed=0), table61, dt=1e-4)
     assert big.path == "graph"  # the CPU limit is Simulation.FUSED_MAX_N["cpu"] disks per replica
-    assert 1000 <= Simulation.FUSED_MAX_N["cpu"] < 1100  # the thesis' long slope runs fused
+    assert 4000 <= Simulation.FUSED_MAX_N["cpu"] < 4100
     with pytest.raises(ParameterError, match="path = 'warp' is invalid"):
         Simulation(S.binary_collision(v_rel=1.0), table61, path="warp")
 
