@@ -182,6 +182,13 @@ def test_overlap_check_scales_to_large_scenes():
     assert {(7, 123456), (99, 100), (5, 6)} <= found
     slope = S.slope(20000, 0.45, floor="bumpy", n_s=10000, seed=3)  # 2 disks per unit length
     assert slope.overlaps() == []
+    # a negative tol also reports gaps narrower than |tol| (the candidates reach that far)
+    assert (7, 123456) in {(i, j) for i, j, _ in gas.overlaps(-0.2)}
+    two = S.Scene(L=20.0, x=[[1.0, 1.0], [2.1, 1.0]], v=np.zeros((2, 2)), omega=[0, 0], diameter=[1, 1], gravity=[[0, 0]])
+    assert two.overlaps() == [] and [(i, j) for i, j, _ in two.overlaps(-0.2)] == [(0, 1)]
+    two.x[1] = [np.nan, 1.0]
+    with pytest.raises(M.ParameterError, match=r"position of disk 1 .* allowed finite values"):
+        two.overlaps()
 
 
 def test_thesis_initial_condition():

@@ -68,6 +68,10 @@ NATIVE_CASES = {
     "gear3 float32": (lambda: S.slope(40, 0.45, floor="bumpy", n_s=40, seed=1), None, "gear3", "float32", 0.05),
     "ab2 periodic box (y folded)": (lambda: S.gas(60, 12.0, 10.0, speed=2.0, seed=4, diameters=(0.8, 1.0)), None, "ab2", "float64", 0.05),
     "gear3 periodic box": (lambda: S.gas(60, 12.0, 10.0, speed=2.0, seed=4, diameters=(0.8, 1.0)), None, "gear3", "float64", 0.05),
+    "verlet flat, mu = 0 (no spin)": (lambda: S.slope(50, 0.3, floor="flat", L=50.1, seed=5), "mu0", "verlet", "float64", 0.05),
+    "gear3 flat, spin": (lambda: S.slope(50, 0.3, floor="flat", L=50.1, seed=6), None, "gear3", "float64", 0.05),
+    "ab2 float32": (lambda: S.slope(40, 0.45, floor="bumpy", n_s=40, seed=2), None, "ab2", "float32", 0.05),
+    "verlet float32 periodic box": (lambda: S.gas(60, 12.0, 10.0, speed=2.0, seed=5, diameters=(0.8, 1.0)), None, "verlet", "float32", 0.05),
     "gear3 batch of 3": (lambda: S.Scene.stack([S.slope(20, st, floor="bumpy", n_s=20, seed=sd) for st, sd in ((0.45, 0), (0.3, 1), (0.2, 2))]),
                          None, "gear3", "float64", 0.05),
 }

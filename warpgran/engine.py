@@ -599,8 +599,12 @@ class Simulation:
     def run(self, steps: int, check_every: int = 1) -> None:
         """Advance ``steps`` steps: whole blocks as graph replays, the rest launched eagerly.
 
-        Error flags are checked after every ``check_every`` blocks and at the end; a flagged
-        error raises :class:`SimulationError` (the state is that of the failing block's end).
+        Error flags are read after every ``check_every`` blocks and at the end; a flagged error
+        raises :class:`SimulationError` (the state is that of the block whose end read it). On
+        the graph-replay path the health check (non-finite, too fast, below the floor) runs at
+        the end of *every* block (it is part of the captured graph) and its flags persist until
+        read, so ``check_every`` only spaces the host syncs; the step named in the message is
+        that of the read, which may be up to ``check_every`` blocks after the fault.
         """
         if steps < 0:
             raise ParameterError(f"steps = {steps} is invalid: allowed range is steps >= 0")

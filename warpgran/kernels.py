@@ -1172,9 +1172,15 @@ class FusedSet:
     finish: object  # advances the step counter and clears the global rebuild flag
 
 
-@functools.cache
 def get_fused(precision: str, tangential: bool, floor: str, sliding: str, integrator: str,
               native: bool = False) -> FusedSet:
+    """See :func:`_get_fused` (one cache entry per configuration however the call spells it)."""
+    return _get_fused(precision, bool(tangential), floor, sliding, integrator, bool(native))
+
+
+@functools.cache
+def _get_fused(precision: str, tangential: bool, floor: str, sliding: str, integrator: str,
+               native: bool) -> FusedSet:
     """The fused multi-step kernel of one physics configuration and integrator (cached).
 
     Bit-for-bit the arithmetic of the per-disk kernels (the same wp.funcs), so with the same
@@ -1207,7 +1213,6 @@ def get_fused(precision: str, tangential: bool, floor: str, sliding: str, integr
         touches = nat.contact_candidate(precision, floor)
     else:
         integrate_native = rebuild_native = touches = None  # (in wp.static(NATIVE) branches only)
-    AB2 = integrator == "ab2"
     VERLET = integrator == "verlet"
     tag = f"{precision}_{'t' if tangential else 'n'}_{floor}_{sliding}_{integrator}{'_native' if NATIVE else ''}"
     mod = f"warpgran_fused_{tag}"

@@ -9,7 +9,9 @@ corrector-predictor pass over 1000 disks 1.7x faster, the all-pairs Verlet-list 
 (``docs/performance.md``, session 5).
 
 **The arithmetic is the Python functions' arithmetic, operation for operation** (the same
-association order, so the same FMA contraction under Warp's ``fuse_fp``): ``gear_corrected`` +
+operations in the same association order; Warp's CPU build forms no FMAs, measured: ``a*b + c``
+rounds twice in both; were contraction ever on, a one-line C++ expression could fuse where
+Warp's one-operation statements do not, and the bit-for-bit tests below would fail): ``gear_corrected`` +
 ``gear_predicted`` (section 6.1's third-order Gear predictor-corrector), ``ab2_updated``,
 ``verlet_half_kick`` + ``accel`` and ``energy`` (eq. 6.4), ``wrap_position``, ``min_image`` and
 ``rebuild_disk`` of :mod:`warpgran.kernels`. The fused path's trajectories are therefore the

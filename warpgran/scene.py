@@ -174,7 +174,11 @@ class Scene:
         r = 0.5 * self.diameter
         if self.n == 0:
             return out
+        if not np.isfinite(self.x).all():
+            i = int(np.flatnonzero(~np.isfinite(self.x).all(axis=1))[0])
+            raise ParameterError(f"position of disk {i} = {self.x[i].tolist()} is invalid: allowed finite values")
         reach = 2.0 * float(r.max())
+        slack = max(-float(tol), 0.0)  # a negative tol also reports gaps narrower than |tol|
         y_all = np.concatenate([self.x[:, 1], self.floor.disk_positions()[:, 1]]) if self.floor.kind == "bumpy" else self.x[:, 1]
         y_min = float(y_all.min()) - 1.0
         y_box = float(y_all.max() - y_min) + 4.0 * reach + 2.0
@@ -198,7 +202,7 @@ class Scene:
             if idx.size < 2:
                 continue
             t, _ = tree(self.x[idx])
-            pairs = t.query_pairs(reach + max(tol, 0.0), output_type="ndarray")
+            pairs = t.query_pairs(reach + slack, output_type="ndarray")
             if pairs.size == 0:
                 continue
             a, b = idx[pairs[:, 0]], idx[pairs[:, 1]]
@@ -217,11 +221,11 @@ class Scene:
         elif self.floor.kind == "bumpy":
             f = self.floor.disk_positions()
             rf = 0.5 * self.floor.diameter
-            near = np.flatnonzero(self.x[:, 1] < r + rf + max(tol, 0.0))
+            near = np.flatnonzero(self.x[:, 1] < r + rf + slack)
             if near.size:
                 tf, _ = tree(f)
                 _, qn = tree(self.x[near])
-                for i, cand in zip(near, tf.query_ball_point(qn, r[near] + rf + max(tol, 0.0))):
+                for i, cand in zip(near, tf.query_ball_point(qn, r[near] + rf + slack)):
                     if not cand:
                         continue
                     d = self.x[i] - f[cand]
