@@ -30,19 +30,23 @@ from .kernels import ERR_NEIGHBOR_OVERFLOW, N_ERRORS
 
 _CTYPE = {"float64": "double", "float32": "float"}
 
-# shared helpers (C++ lambdas: no macros, so snippets of one module cannot collide)
-_PRELUDE = """
+# shared helpers (C++ lambdas: no macros, so snippets of one module cannot collide); the
+# templates are str.format'ed with R, so literal braces are doubled
+_TYPE_AND_FOLD = """
 typedef {R} R;
-auto wrap1 = [](R xx, R LL) -> R {{
-  if (xx >= LL) {{ xx = xx - LL; if (xx >= LL) xx = xx - LL * wp::floor(xx / LL); }}
-  else if (xx < R(0.0)) {{ xx = xx + LL; if (xx < R(0.0)) xx = xx - LL * wp::floor(xx / LL); if (xx >= LL) xx = R(0.0); }}
-  return xx;
-}};
 auto fold = [](R dd, R LL) -> R {{
   R hh = R(0.5) * LL;
   if (dd > hh) return dd - LL;
   if (dd < -hh) return dd + LL;
   return dd;
+}};
+"""  # kernels.fold: the minimum image of a coordinate difference
+
+_PRELUDE = _TYPE_AND_FOLD + """
+auto wrap1 = [](R xx, R LL) -> R {{
+  if (xx >= LL) {{ xx = xx - LL; if (xx >= LL) xx = xx - LL * wp::floor(xx / LL); }}
+  else if (xx < R(0.0)) {{ xx = xx + LL; if (xx < R(0.0)) xx = xx - LL * wp::floor(xx / LL); if (xx >= LL) xx = R(0.0); }}
+  return xx;
 }};
 """
 
@@ -185,14 +189,7 @@ _BODIES = {"gear3": _gear, "ab2": _ab2, "verlet": _verlet}
 # kernels.rebuild_disk for every disk of the replica: an all-pairs search whose distance test runs
 # vectorised over chunks of 64 candidates; a chunk with a hit is scanned again in order, so the
 # list holds the same neighbours in the same (ascending) order
-_REBUILD = """
-typedef {R} R;
-auto fold = [](R dd, R LL) -> R {{
-  R hh = R(0.5) * LL;
-  if (dd > hh) return dd - LL;
-  if (dd < -hh) return dd + LL;
-  return dd;
-}};
+_REBUILD = _TYPE_AND_FOLD + """
 const R* __restrict__ X = (const R*)x.data;
 const R* __restrict__ RA = (const R*)radius.data;
 R* __restrict__ XR = (R*)x_ref.data;
@@ -316,14 +313,7 @@ def rebuild_block(precision: str):
 # (flat: y_i < r_i; bumpy: y_i < r_i + r_floor, a superset of its contacts). A disk that touches
 # nothing gets exactly what contact_sum returns for it (F = +0, tau = +0, no slots, no counts)
 # without the force routine's set-up.
-_CANDIDATE = """
-typedef {R} R;
-auto fold = [](R dd, R LL) -> R {{
-  R hh = R(0.5) * LL;
-  if (dd > hh) return dd - LL;
-  if (dd < -hh) return dd + LL;
-  return dd;
-}};
+_CANDIDATE = _TYPE_AND_FOLD + """
 const R* __restrict__ X = (const R*)x.data;
 const R* __restrict__ RA = (const R*)radius.data;
 const int* __restrict__ NB = (const int*)nbr.data;
