@@ -4,19 +4,20 @@ Warp generates one thread's code per call, so a loop written in the kernel langu
 disk at a time. On the CPU, where one lane runs a whole replica (``B = 1``), these snippets give
 clang a plain unit-stride loop over raw ``__restrict__`` pointers that it vectorises (AVX2 /
 AVX-512 with Warp's default ``-march=native``). CPU only: CUDA runs one disk per lane and keeps
-the kernel-language loops (``kernels.get_fused(native=False)``). Measured on the 2-core AMD EPYC VM (one core): the Gear3
-corrector-predictor pass over 1000 disks 1.7x faster, the all-pairs Verlet-list search 5x
-(``docs/performance.md``, session 5).
+the kernel-language loops (``kernels.get_fused(native=False)``). Measured on the 2-core AMD
+EPYC VM, one core (``docs/performance.md``, session 5): the Gear3 corrector-predictor pass over
+1000 disks 1.7x faster in isolation; the long slope's whole step 1.1-1.3x with the integrator
+and list search native, another 1.1x with the contact test (``contact_candidate``).
 
-**The arithmetic is the Python functions' arithmetic, operation for operation** (the same
-operations in the same association order; Warp's CPU build forms no FMAs, measured: ``a*b + c``
-rounds twice in both; were contraction ever on, a one-line C++ expression could fuse where
-Warp's one-operation statements do not, and the bit-for-bit tests below would fail): ``gear_corrected`` +
+**The arithmetic is the kernel-language functions' arithmetic, operation for operation** (the
+same operations in the same association order; Warp's CPU build forms no FMAs, measured:
+``a*b + c`` rounds twice in both; were contraction ever on, a one-line C++ expression could fuse
+where Warp's one-operation statements do not, and the tests would fail): ``gear_corrected`` +
 ``gear_predicted`` (section 6.1's third-order Gear predictor-corrector), ``ab2_updated``,
-``verlet_half_kick`` + ``accel`` and ``energy`` (eq. 6.4), ``wrap_position``, ``min_image`` and
-``rebuild_disk`` of :mod:`warpgran.kernels`. The fused path's trajectories are therefore the
-graph path's to the last bit, which ``tests/test_engine.py`` checks for every integrator (fused =
-graph with and without rebuilds); a formula changed on one side only fails those tests.
+``verlet_half_kick`` + ``accel`` and ``energy`` (eq. 6.4), ``wrap_position``, ``min_image``,
+``rebuild_disk`` and ``contact_sum``'s contact conditions, all in :mod:`warpgran.kernels`.
+``tests/test_fused.py`` holds the native loops to the kernel-language ones bit for bit (13
+cases) and the fused path to the graph path; a formula changed on one side only fails them.
 
 A rebuild request is reduced over the loop (``any``) and stored once after it: the same value
 the per-disk stores wrote.
