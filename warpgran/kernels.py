@@ -1323,6 +1323,7 @@ def _get_fused(precision: str, tangential: bool, floor: str, sliding: str, integ
         half_skin = real(0.5) * skin
         g = ld_v(rep_g, rep)
         gcoef = gear_coefs(dt)  # once per launch, not per disk and step
+        n_all = x.shape[0]
         for s in range(nsteps):
             gstep = step0 + wp.int64(s)
             par = int(gstep % wp.int64(2))
@@ -1361,7 +1362,6 @@ def _get_fused(precision: str, tangential: bool, floor: str, sliding: str, integ
                 if lane == 0:
                     wp.atomic_add(n_builds, 0, wp.int64(1))
                 # no barrier: a lane's forces read only its own disks' lists
-            n_all = x.shape[0]
             for i in range(lo + lane, hi, B):
                 if wp.static(NATIVE):
                     # a disk that touches nothing: contact_sum's result for it, without its set-up

@@ -183,38 +183,37 @@ class Scene:
         y_min = float(y_all.min()) - 1.0
         y_box = float(y_all.max() - y_min) + 4.0 * reach + 2.0
 
-        def tree(p):
-            # periodic box for the tree: x in [0, L); y periodic in [0, Ly), else a box so tall
-            # that no pair is closer through its wrap than directly
+        if self.Ly is not None:
+            box = (self.L, self.Ly)
+        else:  # open y: a box so tall that no pair is closer through its wrap than directly
+            box = (self.L, y_box)
+
+        def tree_coords(p):
+            """p folded into the tree's periodic box [0, L) x [0, box_y)."""
             q = np.array(p, dtype=float)
             q[:, 0] = np.mod(q[:, 0], self.L)
+            q[:, 1] = np.mod(q[:, 1], self.Ly) if self.Ly is not None else q[:, 1] - y_min
+            return np.minimum(q, np.nextafter(np.asarray(box), 0.0))  # (mod may round up to the box)
+
+        def min_image(d):
+            d[..., 0] -= self.L * np.round(d[..., 0] / self.L)
             if self.Ly is not None:
-                q[:, 1] = np.mod(q[:, 1], self.Ly)
-                box = (self.L, self.Ly)
-            else:
-                q[:, 1] -= y_min
-                box = (self.L, y_box)
-            q = np.minimum(q, np.nextafter(np.asarray(box), 0.0))  # (mod may round up to the box)
-            return cKDTree(q, boxsize=box), q
+                d[..., 1] -= self.Ly * np.round(d[..., 1] / self.Ly)
+            return d
 
         for rep in range(self.n_replicas):
             idx = np.flatnonzero(self.replica == rep)
             if idx.size < 2:
                 continue
-            t, _ = tree(self.x[idx])
-            pairs = t.query_pairs(reach + slack, output_type="ndarray")
+            tree = cKDTree(tree_coords(self.x[idx]), boxsize=box)
+            pairs = tree.query_pairs(reach + slack, output_type="ndarray")
             if pairs.size == 0:
                 continue
-            a, b = idx[pairs[:, 0]], idx[pairs[:, 1]]
-            d = self.x[a] - self.x[b]
-            d[:, 0] -= self.L * np.round(d[:, 0] / self.L)
-            if self.Ly is not None:
-                d[:, 1] -= self.Ly * np.round(d[:, 1] / self.Ly)
-            ov = r[a] + r[b] - np.sqrt((d**2).sum(-1))
+            a, b = idx[pairs[:, 0]], idx[pairs[:, 1]]  # a < b (pairs are i < j, idx ascending)
+            ov = r[a] + r[b] - np.sqrt((min_image(self.x[a] - self.x[b]) ** 2).sum(-1))
             order = np.lexsort((b, a))
             for k in order[ov[order] > tol]:
-                i, j = (a[k], b[k]) if a[k] < b[k] else (b[k], a[k])
-                out.append((int(i), int(j), float(ov[k])))
+                out.append((int(a[k]), int(b[k]), float(ov[k])))
         if self.floor.kind == "flat":
             for i in np.flatnonzero(r - self.x[:, 1] > tol):
                 out.append((int(i), -1, float(r[i] - self.x[i, 1])))
@@ -223,16 +222,13 @@ class Scene:
             rf = 0.5 * self.floor.diameter
             near = np.flatnonzero(self.x[:, 1] < r + rf + slack)
             if near.size:
-                tf, _ = tree(f)
-                _, qn = tree(self.x[near])
-                for i, cand in zip(near, tf.query_ball_point(qn, r[near] + rf + slack)):
-                    if not cand:
-                        continue
-                    d = self.x[i] - f[cand]
-                    d[:, 0] -= self.L * np.round(d[:, 0] / self.L)
-                    ov = r[i] + rf - np.sqrt((d**2).sum(-1))
-                    if ov.max() > tol:
-                        out.append((int(i), -1, float(ov.max())))
+                floor_tree = cKDTree(tree_coords(f), boxsize=box)
+                hits = floor_tree.query_ball_point(tree_coords(self.x[near]), r[near] + rf + slack)
+                for i, cand in zip(near, hits):
+                    if cand:
+                        ov = r[i] + rf - np.sqrt((min_image(self.x[i] - f[cand]) ** 2).sum(-1))
+                        if ov.max() > tol:
+                            out.append((int(i), -1, float(ov.max())))
         return out
 
     def check_no_overlap(self, tol: float = 1e-12) -> None:
