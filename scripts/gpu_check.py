@@ -69,10 +69,56 @@ def lane_checks(dev, report) -> bool:
     return good
 
 
+def grid_checks(dev, report) -> bool:
+    """The grid kernel (the lane kernel with a barrier over all thread blocks) against the loop
+    kernel on CUDA: replicas straddling blocks, one 1000-disk system on 8-32 blocks, frozen
+    replicas. Bit for bit, or the barrier lets a block read a half-written step."""
+    mat = M.TABLE_6_1
+    good = True
+    sc = S.Scene.stack([S.slope(nn, 0.45, floor="bumpy", n_s=20, seed=s) for s, nn in enumerate((20, 12, 25, 20))])
+    for integ in ("ab2", "gear3", "verlet"):
+        runs = []
+        for fz in ("loop", "grid"):
+            s_ = Simulation(sc, mat, integrator=integ, dt=1e-4, device=dev, path="fused", fused=fz, skin=0.05,
+                            fused_block=32 if fz == "grid" else None, block=1000)
+            s_.run(20000)
+            runs.append(s_)
+        worst, counts = _same(*runs)
+        ok = worst == 0.0 and counts
+        good &= ok
+        report(f"grid = loop, 4 replicas across 3 blocks of 32, thin skin ({integ})", ok,
+               f"max diff {worst:.2e}, counters equal {counts}, builds {runs[0].n_builds}")
+    sc = S.slope(1000, 0.45, floor="bumpy", n_s=1000, seed=0)
+    ref = Simulation(sc, mat, integrator="gear3", dt=1e-4, device=dev, path="fused", fused="loop", block=1000)
+    ref.run(20000)
+    for blk in (32, 128):
+        s_ = Simulation(sc, mat, integrator="gear3", dt=1e-4, device=dev, path="fused", fused="grid",
+                        fused_block=blk, block=1000)
+        s_.run(20000)
+        worst, counts = _same(ref, s_)
+        ok = worst == 0.0 and counts
+        good &= ok
+        report(f"grid = loop, long slope N = 1000 (gear3, block {blk}, {s_.n_blocks} blocks)", ok,
+               f"max diff {worst:.2e}, counters equal {counts}, E(t=2) = {s_.mean_energy()[0]:.4f} (CPU graph: 1.1642)")
+    scenes = [S.slope(20, 0.45, floor="bumpy", n_s=20, seed=sd) for sd in (0, 1, 2)]
+    b = Simulation(S.Scene.stack(scenes), mat, integrator="gear3", device=dev, path="fused", fused="grid",
+                   fused_block=32)
+    b.run(500)
+    x0 = b.state()["x"]
+    b.set_active([True, False, True])
+    b.run(1000)
+    x1 = b.state()["x"]
+    sel = b.scene.replica == 1
+    ok = np.array_equal(x0[sel], x1[sel]) and not np.array_equal(x0[~sel], x1[~sel])
+    good &= ok
+    report("frozen replica stays put (grid, 3 replicas across 2 blocks)", ok, "replica 1 frozen")
+    return good
+
+
 def main() -> int:
     p = argparse.ArgumentParser()
     p.add_argument("--device", default="cuda")
-    p.add_argument("--lane-only", action="store_true", help="only the lane-kernel checks")
+    p.add_argument("--lane-only", action="store_true", help="only the lane- and grid-kernel checks")
     dev = p.parse_args().device
     ok = True
 
@@ -82,6 +128,8 @@ def main() -> int:
         print(f"{'PASS' if good else 'FAIL'}  {name}: {detail}", flush=True)
 
     mat = M.TABLE_6_1
+    if not grid_checks(dev, report):
+        return 1
     if not lane_checks(dev, report):
         return 1
     if "--lane-only" in sys.argv:

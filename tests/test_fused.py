@@ -262,10 +262,42 @@ def test_lane_kernel_freezes_and_resumes_across_kernels(table61):
     _assert_same(ref, second)
 
 
+@pytest.mark.parametrize("integrator", INTEGRATORS)
+def test_grid_kernel_equals_loop_kernel_with_replicas_across_blocks(table61, integrator):
+    """The grid kernel (the lane kernel with one barrier over all thread blocks per step) cuts
+    the disks into blocks of 32 whatever their replica: 20 + 12 | 25 + 7 | 13 ..., so replicas
+    straddle blocks. Same arithmetic, same order: equal to the last bit (on the CPU one step per
+    launch; the barrier itself is checked on CUDA by scripts/gpu_check.py)."""
+    sc = S.Scene.stack([S.slope(nn, 0.45, floor="bumpy", n_s=20, seed=s) for s, nn in enumerate((20, 12, 25, 20))])
+    loop = _run(sc, table61, 4000, path="fused", fused="loop", integrator=integrator, skin=0.05)
+    grid = _run(sc, table61, 4000, path="fused", fused="grid", fused_block=32, integrator=integrator, skin=0.05)
+    assert grid.fused_kernel == "grid" and grid.n_blocks == 3  # 77 disks in blocks of 32
+    assert loop.n_builds > 10
+    _assert_same(loop, grid)
+
+
+def test_grid_kernel_one_long_system(table61):
+    """One 200-disk slope on seven blocks (the shape of the long slope on a GPU), through the
+    command's checkpoint: a grid run resumed on the loop kernel continues bit for bit."""
+    sc = S.slope(200, 0.45, floor="bumpy", n_s=200, seed=2)
+    kw = dict(integrator="gear3", dt=1e-4, path="fused", skin=0.1)
+    ref = Simulation(sc, table61, fused="loop", **kw)
+    ref.run(3000)
+    grid = Simulation(sc, table61, fused="grid", fused_block=32, **kw)
+    grid.run(1500)
+    assert grid.n_blocks == 7
+    rest = Simulation(sc, table61, fused="loop", **kw)
+    rest.restore(grid.checkpoint())
+    rest.run(1500)
+    _assert_same(ref, rest)
+
+
 def test_lane_kernel_parameters(table61):
     sc = S.slope(20, 0.45, floor="bumpy", n_s=20, seed=0)
     with pytest.raises(ParameterError, match="fused = 'tile' is invalid"):
         Simulation(sc, table61, path="fused", fused="tile")
     with pytest.raises(ParameterError, match="fused_block = 16 is invalid"):
         Simulation(sc, table61, path="fused", fused="lane", fused_block=16)
+    with pytest.raises(ParameterError, match="fused_block = 48 is invalid: allowed a multiple of 32"):
+        Simulation(sc, table61, path="fused", fused="grid", fused_block=48)
     assert Simulation(sc, table61, path="fused").fused_kernel == "loop"  # the CPU's choice

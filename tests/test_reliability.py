@@ -57,7 +57,7 @@ BAD = [
     ("collisional_flow", ["run.device=cuda:auto"], "run.device = 'cuda:auto' is invalid here"),
     ("collisional_flow", ["run.precision=float16"], "precision = 'float16' is invalid"),
     ("collisional_flow", ["run.stop_when=bored"], "run.stop_when = 'bored' is invalid"),
-    ("collisional_flow", ["run.fused=tile"], "run.fused = 'tile' is invalid: allowed auto, lane, loop"),
+    ("collisional_flow", ["run.fused=tile"], "run.fused = 'tile' is invalid: allowed auto, lane, loop, grid"),
     ("collisional_flow", ["run.fused_block=48"], "run.fused_block = 48 is invalid: allowed null or a multiple of 32"),
     ("collisional_flow", ["run.fused_block=2048"], "run.fused_block = 2048 is invalid"),
     ("collisional_flow", ["integrator.name=rk4"], "integrator = 'rk4' is invalid"),

@@ -3,7 +3,7 @@
     python -m warpgran.bench [--scene NAME ...] [--device cpu|cuda] [--steps K]
                              [--precision float64|float32] [--integrator gear3] [--json FILE]
                              [--path auto|graph|fused ...] [--block B]
-                             [--fused auto|lane|loop ...] [--fused-block 32 64 ...]
+                             [--fused auto|lane|loop|grid ...] [--fused-block 32 64 ...]
                              [--lammps] [--lammps-np 1 2] [--cold]
                              [--event-driven [--ed-kn 1.6e6 1e8]]
 
@@ -106,7 +106,7 @@ def run_warpgran(name, device, precision, integrator, steps, warmup, n=None, see
         "precision": precision,
         "integrator": integrator,
         "path": sim.path + (f":{sim.fused_kernel}" if sim.fused_kernel else ""),
-        "fused_block": getattr(sim, "fused_block", None) if sim.fused_kernel == "lane" else None,
+        "fused_block": getattr(sim, "fused_block", None) if sim.fused_kernel in ("lane", "grid") else None,
         "tangential": sim.tangential,
         "mu": float(mat.mu),
         "block": sim.block,
@@ -194,10 +194,11 @@ def main(argv=None) -> int:
     p.add_argument("--path", nargs="+", default=["auto"], choices=("auto", "graph", "fused"),
                    help="engine path(s): several give a side-by-side comparison in one run")
     p.add_argument("--block", type=int, default=100, help="steps per graph replay / fused launch")
-    p.add_argument("--fused", nargs="+", default=["auto"], choices=("auto", "lane", "loop"),
-                   help="fused kernel(s) for path fused: lane (one thread per disk, CUDA) or loop")
+    p.add_argument("--fused", nargs="+", default=["auto"], choices=("auto", "lane", "loop", "grid"),
+                   help="fused kernel(s) for path fused: lane (one thread per disk, CUDA), grid (lane with a "
+                        "barrier over thread blocks: one large system on several SMs, CUDA) or loop")
     p.add_argument("--fused-block", type=int, nargs="+", default=[None],
-                   help="threads per block of the lane kernel (several: side by side)")
+                   help="threads per block of the lane or grid kernel (several: side by side)")
     p.add_argument("--mu", type=float, default=None, help="friction coefficient (default Table 6.1's 0.5)")
     p.add_argument("--tangential", nargs="+", default=["auto"], choices=("auto", "on"),
                    help="auto: as the material decides (off for mu = 0); on: force the general build. "

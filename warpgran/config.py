@@ -95,9 +95,9 @@ class RunConf:
     # engine path: auto (fused per-system kernel for small replicas, else the per-disk graph),
     # graph or fused; see docs/design.md
     path: str = "auto"
-    # fused kernel (path fused): auto (= loop), loop, or lane (CUDA; on the CPU one step per
-    # launch); the lane kernel's threads per block (null: the smallest multiple of 32 holding
-    # the largest replica)
+    # fused kernel (path fused): auto (= loop), loop, lane or grid (CUDA; on the CPU one step
+    # per launch); the lane/grid kernel's threads per block (null: lane, the smallest multiple of
+    # 32 holding the largest replica; grid, Simulation.GRID_BLOCK)
     fused: str = "auto"
     fused_block: Optional[int] = None
     # stop before t_end: "none", or "phase_decided" (every replica accelerated, E > e_accelerated,
@@ -315,8 +315,8 @@ def build(cfg):
         raise ParameterError(f"output.snapshot_every = {out.snapshot_every} is invalid: allowed range is >= 0")
     if str(run.get("path", "auto")) not in ("auto", "graph", "fused"):
         raise ParameterError(f"run.path = {run.path!r} is invalid: allowed auto, graph, fused")
-    if str(run.get("fused", "auto")) not in ("auto", "lane", "loop"):
-        raise ParameterError(f"run.fused = {run.fused!r} is invalid: allowed auto, lane, loop")
+    if str(run.get("fused", "auto")) not in ("auto", "lane", "loop", "grid"):
+        raise ParameterError(f"run.fused = {run.fused!r} is invalid: allowed auto, lane, loop, grid")
     fb = run.get("fused_block")
     if fb is not None and not (int(fb) == fb and int(fb) % 32 == 0 and 32 <= int(fb) <= 1024):
         raise ParameterError(f"run.fused_block = {fb!r} is invalid: allowed null or a multiple of 32 from 32 to 1024")

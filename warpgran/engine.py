@@ -113,10 +113,14 @@ class Simulation:
             barrier per step: :func:`warpgran.kernels.get_fused_lanes`; CUDA, replicas of at most
             1024 disks), "loop" (lanes loop over their disks, two barriers per step:
             :func:`warpgran.kernels.get_fused`) or "auto" (loop: on an H100 the lane kernel was
-            not faster). Both give the same trajectory to the last bit. On the CPU "lane" runs one step
-            per launch (a serial launch cannot keep a block in step): for tests.
-        fused_block: threads per block of the lane kernel (a multiple of 32, at least the largest
-            replica; whole replicas are packed into blocks); None: the smallest such.
+            not faster), or "grid" (the lane kernel with one barrier over all its thread blocks per
+            step: a replica spans several blocks, so one large system runs on several SMs in one
+            launch per block of steps; CUDA, at most one block per SM). All give the same
+            trajectory to the last bit. On the CPU "lane" and "grid" run one step per launch (a
+            serial launch cannot keep a block in step): for tests.
+        fused_block: threads per block of the lane kernel (a multiple of 32; "lane": at least the
+            largest replica, whole replicas are packed into blocks; None: the smallest such;
+            "grid": consecutive disks, whatever their replica; None: GRID_BLOCK).
     """
 
     def __init__(
@@ -226,9 +230,11 @@ class Simulation:
 
     PATHS = ("auto", "graph", "fused")
 
-    FUSED_KERNELS = ("auto", "lane", "loop")
+    FUSED_KERNELS = ("auto", "lane", "loop", "grid")
     #: the lane kernel's largest thread block (CUDA's limit)
     LANE_MAX_BLOCK = 1024
+    #: the grid kernel's default threads per block
+    GRID_BLOCK = 64
 
     def _choose_path(self, path: str, fused: str = "auto", fused_block: int | None = None) -> str:
         if path not in self.PATHS:
@@ -255,21 +261,43 @@ class Simulation:
                 # measured on an H100 (docs/performance.md): lane = loop within 1-7% (the loop
                 # kernel ahead) for replicas of 20 and 50 disks, so the simpler one runs
                 fused = "loop"
-            if fused == "lane":
+            if fused == "grid":
                 if fused_block is None:
-                    fused_block = 32 * math.ceil(n_max / 32)
-                if not (fused_block % 32 == 0 and n_max <= fused_block <= self.LANE_MAX_BLOCK):
+                    fused_block = self.GRID_BLOCK
+                if not (fused_block % 32 == 0 and 32 <= fused_block <= self.LANE_MAX_BLOCK):
                     raise ParameterError(
-                        f"fused_block = {fused_block} is invalid: allowed a multiple of 32 from the largest replica "
-                        f"({n_max} disks) to {self.LANE_MAX_BLOCK}"
+                        f"fused_block = {fused_block} is invalid: allowed a multiple of 32 from 32 to {self.LANE_MAX_BLOCK}"
                     )
-                self._pack_blocks(counts, int(fused_block))
+                n_blk = -(-self.n // int(fused_block))
+                # the barrier waits for every block: all must be resident at once (one per SM)
+                sms = int(getattr(self.device, "sm_count", 0) or 0) if self.device.is_cuda else n_blk
+                if n_blk > sms:
+                    raise ParameterError(
+                        f"fused_block = {fused_block} is invalid for {self.n} disks: the grid kernel needs "
+                        f"{n_blk} blocks, allowed at most one per SM ({sms} on {self.device}); allowed "
+                        f"fused_block >= {32 * math.ceil(self.n / (32 * max(sms, 1)))}"
+                    )
+                starts = np.minimum(np.arange(n_blk + 1) * int(fused_block), self.n)
+                self.blk_start = self._arr(starts.astype(np.int32), wp.int32)
+                self.n_blocks, self.fused_block = n_blk, int(fused_block)
+            if fused in ("lane", "grid"):
+                if fused == "lane":
+                    if fused_block is None:
+                        fused_block = 32 * math.ceil(n_max / 32)
+                    if not (fused_block % 32 == 0 and n_max <= fused_block <= self.LANE_MAX_BLOCK):
+                        raise ParameterError(
+                            f"fused_block = {fused_block} is invalid: allowed a multiple of 32 from the largest "
+                            f"replica ({n_max} disks) to {self.LANE_MAX_BLOCK}"
+                        )
+                    self._pack_blocks(counts, int(fused_block))
+                # the grid barrier's arrival counter (monotonic; a multiple of n_blocks between launches)
+                self.grid_bar = wp.zeros(1, dtype=wp.int64, device=self.device)
                 n = self.n
                 self.pub_x = wp.zeros(2 * n, dtype=self.k.vec2, device=self.device)
                 self.pub_v = wp.zeros(2 * n, dtype=self.k.vec2, device=self.device)
                 self.pub_w = wp.zeros(2 * n, dtype=self.k.real, device=self.device)
                 self.kl = K.get_fused_lanes(self.precision, self.tangential, self.scene.floor.kind, self.sliding,
-                                            self.integrator, int(fused_block))
+                                            self.integrator, int(fused_block), grid=fused == "grid")
             else:
                 self.fused_lanes = int(min(self.FUSED_MAX_B, 32 * math.ceil(n_max / 32))) if self.device.is_cuda else 1
                 # native loops on the CPU (vectorised; the same bits: tests/test_fused.py)
@@ -464,7 +492,7 @@ class Simulation:
 
     def _launch_fused(self, count: int):
         """``count`` steps as one launch of the fused per-system kernel (+ the step counter)."""
-        if self.fused_kernel == "lane":
+        if self.fused_kernel in ("lane", "grid"):
             if self.device.is_cuda:
                 self._launch_lanes(count)
             else:
@@ -516,7 +544,7 @@ class Simulation:
                 self.nbr, self.nbr_count, self.max_nbr, self.x_ref, self.c_partner, self.c_ut, self.c_count,
                 self.pub_x, self.pub_v, self.pub_w,
                 self.f, self.tau, self.obs_pp_steps, self.obs_fl_steps, self.obs_multi_steps, self.obs_pp_begun,
-                self.obs_fl_begun, self.obs_energy, self.errors,
+                self.obs_fl_begun, self.obs_energy, self.errors, self.grid_bar, self.n_blocks,
             ],
         )
         wp.launch(self.kl.finish, 1, inputs=[count, self.step_counter, self.rebuild_flag], block_dim=self.fused_block,
@@ -683,6 +711,12 @@ class Simulation:
         if e[K.ERR_BELOW_FLOOR]:
             msgs.append(
                 f"disk {who(K.ERR_BELOW_FLOOR)} went below the floor (y < 0): it passed through; dt too large for k_n"
+            )
+        if e[K.ERR_BARRIER]:
+            msgs.append(
+                f"the grid kernel's barrier timed out in thread block {who(K.ERR_BARRIER)}: not all "
+                f"{getattr(self, 'n_blocks', '?')} blocks were resident (another job on the GPU?); the state is "
+                f"not consistent: rerun with run.fused=loop or run.path=graph"
             )
         raise SimulationError(f"run stopped at step {step} (t = {step * self.dt:.6g}): " + "; ".join(msgs))
 

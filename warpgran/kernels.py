@@ -40,6 +40,7 @@ ERR_COINCIDENT = 3
 ERR_NONFINITE = 4
 ERR_TOO_FAST = 5
 ERR_BELOW_FLOOR = 6
+ERR_BARRIER = 7  # the grid kernel's barrier timed out (not every thread block was resident)
 N_ERRORS = 8
 
 FLOOR_NONE = 0
@@ -1166,6 +1167,45 @@ def block_sync():
     ...
 
 
+#: polls of the grid barrier's counter before it gives up (~0.3-1 us a poll: minutes); a barrier
+#: that times out flags ERR_BARRIER and lets its block go on, so a launch can never hang the GPU
+GRID_BARRIER_POLLS = 1 << 28
+
+
+@wp.func_native(
+    """
+#if defined(__CUDA_ARCH__)
+__syncthreads();
+if (threadIdx.x == 0) {
+    // arrive: one atomic per block on a monotonic 64-bit counter. Every launch of the grid kernel
+    // runs whole barriers of nblocks arrivals, so the counter is a multiple of nblocks between
+    // launches, and this barrier completes when it reaches the next multiple above old.
+    unsigned long long* c = (unsigned long long*)bar.data;
+    __threadfence();  // release: this block's writes (ordered before by __syncthreads) first
+    unsigned long long nb = (unsigned long long)nblocks;
+    unsigned long long old = atomicAdd(c, 1ull);
+    unsigned long long target = (old / nb + 1ull) * nb;
+    long long polls = 0;
+    while (*((volatile unsigned long long*)c) < target) {
+        if (++polls > (long long)max_polls) {
+            atomicAdd(errors.data + @ERR@, 1);
+            errors.data[@NERR@ + @ERR@] = (int)blockIdx.x;
+            break;
+        }
+    }
+    __threadfence();  // acquire: the other blocks' writes are seen after this (the CG pattern)
+}
+__syncthreads();
+#endif
+""".replace("@ERR@", str(ERR_BARRIER)).replace("@NERR@", str(N_ERRORS))
+)
+def grid_sync(bar: wp.array(dtype=wp.int64), nblocks: int, max_polls: int, errors: wp.array(dtype=wp.int32)):
+    """A barrier over all thread blocks of a launch (CUDA; nothing on the CPU, where the engine
+    launches the grid kernel one step at a time). Needs every block resident at once: the engine
+    launches at most one block per SM. A timeout flags ERR_BARRIER with the block's index."""
+    ...
+
+
 @dataclasses.dataclass(frozen=True)
 class FusedSet:
     steps: object  # the fused kernel: launched dim = (n_replicas, B), block_dim = B
@@ -1491,12 +1531,17 @@ class LaneSet:
 
 @functools.cache
 def get_fused_lanes(precision: str, tangential: bool, floor: str, sliding: str, integrator: str,
-                    block: int) -> LaneSet:
+                    block: int, grid: bool = False) -> LaneSet:
     """The lane-per-disk fused kernels of one physics configuration, integrator and thread-block
     size (``launch_bounds`` = block, so the compiler keeps each lane's registers within it).
 
     Same wp.funcs, same order of operations and the same all-pairs list rebuild as
-    :func:`get_fused`: the two fused kernels give the same trajectory to the last bit."""
+    :func:`get_fused`: the two fused kernels give the same trajectory to the last bit.
+
+    ``grid``: the step's barrier spans every thread block of the launch (:func:`grid_sync`), so
+    a replica may span many blocks: one large system (the long slope's 1000 disks) runs on
+    several SMs in one launch per block of steps, instead of the graph path's ~8 kernels per
+    step. Blocks then hold consecutive disks, whatever their replicas."""
     if block < 1 or block > 1024:
         raise ValueError(f"block = {block}: allowed 1 ... 1024")
     ks = get_kernels(precision, tangential, floor, sliding)
@@ -1513,8 +1558,10 @@ def get_fused_lanes(precision: str, tangential: bool, floor: str, sliding: str, 
     VERLET = integrator == "verlet"
     BLOCK = int(block)
     ERR_NBR = ERR_NEIGHBOR_OVERFLOW
-    tag = f"{precision}_{'t' if tangential else 'n'}_{floor}_{sliding}_{integrator}_b{BLOCK}"
+    GRID = bool(grid)
+    tag = f"{precision}_{'t' if tangential else 'n'}_{floor}_{sliding}_{integrator}_b{BLOCK}{'_grid' if GRID else ''}"
     mod = f"warpgran_lanes_{tag}"
+    max_polls = GRID_BARRIER_POLLS
     # every kernel of the module is launched with block_dim = BLOCK: each needs the bound (a
     # prologue compiled without it took more than 64 registers and a 1024-thread launch failed)
     kernel = functools.partial(wp.kernel, module=mod, enable_backward=False, launch_bounds=BLOCK)
@@ -1665,10 +1712,13 @@ def get_fused_lanes(precision: str, tangential: bool, floor: str, sliding: str, 
         obs_fl_begun: wp.array(dtype=wp.int64),
         obs_energy: wp.array(dtype=wp.float64),
         errors: wp.array(dtype=wp.int32),
+        bar: wp.array(dtype=wp.int64),
+        n_blk: int,
     ):
         """``nsteps`` steps of every disk of the block (after lane_prologue): per step
-        [rebuild?] forces, integrator update, publish, one barrier. Idle lanes (past the block's
-        last disk) and the lanes of frozen replicas only keep the barriers."""
+        [rebuild?] forces, integrator update, publish, one barrier (the block's, or with ``grid``
+        the launch's: ``bar`` is its counter, ``n_blk`` the launch's blocks). Idle lanes (past
+        the block's last disk) and the lanes of frozen replicas only keep the barriers."""
         t = wp.tid()
         blk = t // BLOCK
         i = blk_start[blk] + (t - blk * BLOCK)
@@ -1809,7 +1859,10 @@ def get_fused_lanes(precision: str, tangential: bool, floor: str, sliding: str, 
                         pub_x[nxt + i] = xi
                         pub_v[nxt + i] = vi
                         pub_w[nxt + i] = wi
-            block_sync()
+            if wp.static(GRID):
+                grid_sync(bar, n_blk, max_polls, errors)
+            else:
+                block_sync()
         if run != 0:
             x[i] = xi
             v[i] = vi
