@@ -108,7 +108,8 @@ class Simulation:
         path: "graph" (per-disk kernels, a graph of launches per block of steps: any size),
             "fused" (one kernel per block of steps, one thread block per replica: small systems,
             see :func:`warpgran.kernels.get_fused`) or "auto" (fused when every replica has at most
-            :attr:`FUSED_MAX_N` disks on this device, else graph: 4096 on the CPU, 512 on CUDA).
+            :attr:`FUSED_MAX_N` disks on this device: 4096 on the CPU, 512 on CUDA; on CUDA larger
+            systems of up to :attr:`GRID_MAX_N` disks in all run on the grid kernel; else graph).
         fused: which fused kernel: "lane" (one thread per disk, its state in registers, one
             barrier per step: :func:`warpgran.kernels.get_fused_lanes`; CUDA, replicas of at most
             1024 disks), "loop" (lanes loop over their disks, two barriers per step:
@@ -120,7 +121,8 @@ class Simulation:
             serial launch cannot keep a block in step): for tests.
         fused_block: threads per block of the lane kernel (a multiple of 32; "lane": at least the
             largest replica, whole replicas are packed into blocks; None: the smallest such;
-            "grid": consecutive disks, whatever their replica; None: GRID_BLOCK).
+            "grid": consecutive disks, whatever their replica; None: GRID_BLOCK, or the smallest
+            multiple of 32 that needs at most one block per SM).
     """
 
     def __init__(
@@ -233,8 +235,13 @@ class Simulation:
     FUSED_KERNELS = ("auto", "lane", "loop", "grid")
     #: the lane kernel's largest thread block (CUDA's limit)
     LANE_MAX_BLOCK = 1024
-    #: the grid kernel's default threads per block
-    GRID_BLOCK = 64
+    #: the grid kernel's default threads per block (NVIDIA H100, long slope N = 1000, Gear3:
+    #: 1.36 / 1.38 / 1.40 / 1.34e5 steps/s at 32 / 64 / 128 / 256; docs/performance.md); larger
+    #: where the system needs more than one block of it per SM
+    GRID_BLOCK = 128
+    #: on CUDA, the automatic choice runs a system too large for the loop kernel (FUSED_MAX_N)
+    #: on the grid kernel up to this many disks in all, else on the graph path
+    GRID_MAX_N = 16384
 
     def _choose_path(self, path: str, fused: str = "auto", fused_block: int | None = None) -> str:
         if path not in self.PATHS:
@@ -248,6 +255,8 @@ class Simulation:
         kind = "cuda" if self.device.is_cuda else "cpu"
         if path == "auto":
             path = "fused" if contiguous and n_max <= self.FUSED_MAX_N[kind] else "graph"
+            if path == "graph" and kind == "cuda" and contiguous and fused == "auto" and self.n <= self.GRID_MAX_N:
+                path, fused = "fused", "grid"
         self.fused_kernel = None
         if path == "fused":
             if not contiguous:
@@ -262,15 +271,16 @@ class Simulation:
                 # kernel ahead) for replicas of 20 and 50 disks, so the simpler one runs
                 fused = "loop"
             if fused == "grid":
-                if fused_block is None:
-                    fused_block = self.GRID_BLOCK
+                sms = int(getattr(self.device, "sm_count", 0) or 0) if self.device.is_cuda else 0
+                if fused_block is None:  # GRID_BLOCK, or the smallest that needs at most one block per SM
+                    fused_block = max(self.GRID_BLOCK, 32 * math.ceil(self.n / (32 * max(sms, 1)))) if sms else self.GRID_BLOCK
                 if not (fused_block % 32 == 0 and 32 <= fused_block <= self.LANE_MAX_BLOCK):
                     raise ParameterError(
                         f"fused_block = {fused_block} is invalid: allowed a multiple of 32 from 32 to {self.LANE_MAX_BLOCK}"
                     )
                 n_blk = -(-self.n // int(fused_block))
                 # the barrier waits for every block: all must be resident at once (one per SM)
-                sms = int(getattr(self.device, "sm_count", 0) or 0) if self.device.is_cuda else n_blk
+                sms = sms or n_blk  # (on the CPU a launch is serial: one step per launch, no barrier)
                 if n_blk > sms:
                     raise ParameterError(
                         f"fused_block = {fused_block} is invalid for {self.n} disks: the grid kernel needs "

@@ -1,0 +1,99 @@
+"""The grid kernel on CUDA: what its barrier costs, and where it beats the graph path.
+
+    python scripts/grid_probe.py [--barriers 20000] [--steps 10000]
+
+1. The barrier alone (``kernels.grid_sync`` in a loop, no work): microseconds per barrier at
+   1 ... 128 thread blocks of 32 and 128 threads.
+2. The long slope (Table 6.1, sin theta = 0.45, bumpy floor, N disks on L = 1.002 N, Gear3) at
+   N = 1000 ... 16000, graph path against the grid kernel (default block), one process,
+   alternated; and 8 replicas of 1000 disks (the clustering batch).
+3. The per-step cost without contacts: 1000 disks of a dilute gas (packing 0.02, no gravity).
+Prints one line per measurement (docs/performance.md, session 6).
+"""
+
+import argparse
+import os
+import sys
+import time
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))  # run from a checkout
+
+import numpy as np
+import warp as wp
+
+from warpgran import kernels as K
+from warpgran import material as M
+from warpgran import scene as S
+from warpgran.devices import describe
+from warpgran.engine import Simulation
+
+
+def barrier_kernel(threads):
+    @wp.kernel(module=f"grid_probe_b{threads}", enable_backward=False, launch_bounds=threads)
+    def barriers(n: int, bar: wp.array(dtype=wp.int64), nblk: int, errors: wp.array(dtype=wp.int32)):
+        for s in range(n):
+            K.grid_sync(bar, nblk, K.GRID_BARRIER_POLLS, errors)
+
+    return barriers
+
+
+def time_barriers(dev, threads, nblk, n):
+    k = barrier_kernel(threads)
+    bar = wp.zeros(1, dtype=wp.int64, device=dev)
+    err = wp.zeros(2 * K.N_ERRORS, dtype=wp.int32, device=dev)
+    wp.launch(k, nblk * threads, inputs=[100, bar, nblk, err], block_dim=threads, device=dev)
+    wp.synchronize_device(dev)
+    t = time.perf_counter()
+    wp.launch(k, nblk * threads, inputs=[n, bar, nblk, err], block_dim=threads, device=dev)
+    wp.synchronize_device(dev)
+    wall = time.perf_counter() - t
+    ok = int(bar.numpy()[0]) == (n + 100) * nblk and not err.numpy().any()
+    return 1e6 * wall / n, ok
+
+
+def rate(dev, sc, steps, warm, **kw):
+    sim = Simulation(sc, M.TABLE_6_1, dt=1e-4, integrator="gear3", device=dev, block=1000, **kw)
+    sim.run(warm)
+    wp.synchronize_device(sim.device)
+    b0 = sim.n_builds
+    t = time.perf_counter()
+    sim.run(steps)
+    wp.synchronize_device(sim.device)
+    wall = time.perf_counter() - t
+    label = sim.path + (f":{sim.fused_kernel} block {sim.fused_block} x {sim.n_blocks}" if sim.fused_kernel == "grid" else "")
+    return steps / wall, 1000 * (sim.n_builds - b0) / steps, label
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--device", default="cuda")
+    ap.add_argument("--barriers", type=int, default=20000)
+    ap.add_argument("--steps", type=int, default=10000)
+    ap.add_argument("--n", type=int, nargs="+", default=[1000, 2000, 4000, 8000, 16000])
+    a = ap.parse_args()
+    dev = wp.get_device(a.device)
+    print(f"# device {dev} ({describe(dev)}), {getattr(dev, 'sm_count', '?')} SMs", flush=True)
+    for threads in (32, 128):
+        for nblk in (1, 2, 4, 8, 16, 32, 64, 128):
+            if dev.is_cuda and nblk > dev.sm_count:
+                continue
+            us, ok = time_barriers(dev, threads, nblk, a.barriers if dev.is_cuda else 1)
+            print(f"barrier: {threads:>4} threads x {nblk:>3} blocks: {us:8.3f} us per barrier (counter ok {ok})", flush=True)
+    print(f"{'scene':<24} {'path':<34} {'steps/s':>10} {'p-steps/s':>10} {'rebuilds/1000':>13}", flush=True)
+    cases = [(f"long slope N = {n}", lambda n=n: S.slope(n, 0.45, floor="bumpy", n_s=n, seed=1), n) for n in a.n]
+    cases.append(("8 x long slope 1000", lambda: S.Scene.stack([S.slope(1000, 0.45, floor="bumpy", n_s=1000, seed=s)
+                                                                 for s in range(8)]), 8000))
+    side = (1000 * np.pi * 0.25 / 0.02) ** 0.5
+    cases.append(("dilute gas N = 1000", lambda: S.gas(1000, side, side, speed=0.5, seed=1), 1000))
+    for name, make, n in cases:
+        for kw in (dict(path="graph"), dict(path="fused", fused="grid")):
+            try:
+                sps, rb, label = rate(a.device, make(), a.steps, 2000, **kw)
+            except Exception as exc:  # noqa: BLE001 - report and go on
+                print(f"{name:<24} {kw}: failed: {exc}", flush=True)
+                continue
+            print(f"{name:<24} {label:<34} {sps:>10.3g} {sps * n:>10.3g} {rb:>13.2f}", flush=True)
+
+
+if __name__ == "__main__":
+    main()
