@@ -2,10 +2,12 @@
 
     python scripts/grid_probe.py [--barriers 20000] [--steps 10000]
 
-1. The barrier alone (``kernels.grid_sync`` in a loop, no work): microseconds per barrier at
-   1 ... 128 thread blocks of 32 and 128 threads.
+1. The barrier alone (each of ``kernels.GRID_BARRIERS`` in a loop, no work): microseconds per
+   barrier at 1 ... 128 thread blocks of 32 and 128 threads; then each variant against the loop
+   kernel bit for bit (long slope, 1000 disks on 32 and 8 blocks).
 2. The long slope (Table 6.1, sin theta = 0.45, bumpy floor, N disks on L = 1.002 N, Gear3) at
-   N = 1000 ... 16000, graph path against the grid kernel (default block), one process,
+   N = 1000 ... 16000, graph path against the grid kernel (default block; each barrier
+   variant up to N = 4000), one process,
    alternated; and 8 replicas of 1000 disks (the clustering batch).
 3. The per-step cost without contacts: 1000 disks of a dilute gas (packing 0.02, no gravity).
 Prints one line per measurement (docs/performance.md, session 6).
@@ -28,17 +30,19 @@ from warpgran.devices import describe
 from warpgran.engine import Simulation
 
 
-def barrier_kernel(threads):
-    @wp.kernel(module=f"grid_probe_b{threads}", enable_backward=False, launch_bounds=threads)
+def barrier_kernel(threads, variant):
+    sync = K.GRID_BARRIERS[variant]
+
+    @wp.kernel(module=f"grid_probe_b{threads}_{variant}", enable_backward=False, launch_bounds=threads)
     def barriers(n: int, bar: wp.array(dtype=wp.int64), nblk: int, errors: wp.array(dtype=wp.int32)):
         for s in range(n):
-            K.grid_sync(bar, nblk, K.GRID_BARRIER_POLLS, errors)
+            sync(bar, nblk, K.GRID_BARRIER_POLLS, errors)
 
     return barriers
 
 
-def time_barriers(dev, threads, nblk, n):
-    k = barrier_kernel(threads)
+def time_barriers(dev, threads, nblk, n, variant="fence"):
+    k = barrier_kernel(threads, variant)
     bar = wp.zeros(1, dtype=wp.int64, device=dev)
     err = wp.zeros(2 * K.N_ERRORS, dtype=wp.int32, device=dev)
     wp.launch(k, nblk * threads, inputs=[100, bar, nblk, err], block_dim=threads, device=dev)
@@ -70,15 +74,35 @@ def main():
     ap.add_argument("--barriers", type=int, default=20000)
     ap.add_argument("--steps", type=int, default=10000)
     ap.add_argument("--n", type=int, nargs="+", default=[1000, 2000, 4000, 8000, 16000])
+    ap.add_argument("--check-steps", type=int, default=20000, help="steps of the grid = loop checks")
     a = ap.parse_args()
     dev = wp.get_device(a.device)
     print(f"# device {dev} ({describe(dev)}), {getattr(dev, 'sm_count', '?')} SMs", flush=True)
-    for threads in (32, 128):
-        for nblk in (1, 2, 4, 8, 16, 32, 64, 128):
-            if dev.is_cuda and nblk > dev.sm_count:
-                continue
-            us, ok = time_barriers(dev, threads, nblk, a.barriers if dev.is_cuda else 1)
-            print(f"barrier: {threads:>4} threads x {nblk:>3} blocks: {us:8.3f} us per barrier (counter ok {ok})", flush=True)
+    for variant in K.GRID_BARRIERS:
+        for threads in (32, 128):
+            for nblk in (1, 2, 4, 8, 16, 32, 64, 128):
+                if dev.is_cuda and nblk > dev.sm_count:
+                    continue
+                us, ok = time_barriers(dev, threads, nblk, a.barriers if dev.is_cuda else 1, variant)
+                print(f"barrier {variant}: {threads:>4} threads x {nblk:>3} blocks: {us:8.3f} us per barrier "
+                      f"(counter ok {ok})", flush=True)
+    # each barrier variant against the loop kernel, bit for bit (a barrier that lets a block read
+    # a half-written step shows here)
+    sc = S.slope(1000, 0.45, floor="bumpy", n_s=1000, seed=0)
+    ref = Simulation(sc, M.TABLE_6_1, integrator="gear3", dt=1e-4, device=a.device, path="fused", fused="loop",
+                     block=1000)
+    ref.run(a.check_steps)
+    x_ref = ref.state()["x"]
+    for variant in K.GRID_BARRIERS:
+        Simulation.GRID_BARRIER = variant
+        for blk in (32, 128):
+            s_ = Simulation(sc, M.TABLE_6_1, integrator="gear3", dt=1e-4, device=a.device, path="fused", fused="grid",
+                            fused_block=blk, block=1000)
+            s_.run(a.check_steps)
+            d = float(np.abs(s_.state()["x"] - x_ref).max())
+            print(f"{'PASS' if d == 0.0 else 'FAIL'} grid ({variant}, block {blk}) = loop, long slope, {a.check_steps} "
+                  f"steps: max |dx| {d:.2e}", flush=True)
+    Simulation.GRID_BARRIER = "fence"
     print(f"{'scene':<24} {'path':<34} {'steps/s':>10} {'p-steps/s':>10} {'rebuilds/1000':>13}", flush=True)
     cases = [(f"long slope N = {n}", lambda n=n: S.slope(n, 0.45, floor="bumpy", n_s=n, seed=1), n) for n in a.n]
     cases.append(("8 x long slope 1000", lambda: S.Scene.stack([S.slope(1000, 0.45, floor="bumpy", n_s=1000, seed=s)
@@ -86,9 +110,15 @@ def main():
     side = (1000 * np.pi * 0.25 / 0.02) ** 0.5
     cases.append(("dilute gas N = 1000", lambda: S.gas(1000, side, side, speed=0.5, seed=1), 1000))
     for name, make, n in cases:
-        for kw in (dict(path="graph"), dict(path="fused", fused="grid")):
+        for kw in (dict(path="graph"), *(dict(path="fused", fused="grid", barrier=v) for v in K.GRID_BARRIERS)):
+            if "barrier" in kw:
+                if n > 4000 and kw["barrier"] != "fence":
+                    continue
+                Simulation.GRID_BARRIER = kw.pop("barrier")
             try:
                 sps, rb, label = rate(a.device, make(), a.steps, 2000, **kw)
+                if kw.get("fused") == "grid":
+                    label += f" {Simulation.GRID_BARRIER}"
             except Exception as exc:  # noqa: BLE001 - report and go on
                 print(f"{name:<24} {kw}: failed: {exc}", flush=True)
                 continue

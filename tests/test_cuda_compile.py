@@ -22,8 +22,10 @@ MODULES = {
     # a one-system lane kernel at CUDA's largest block: needs the launch bound on every kernel
     "lane f64 gear3 block 1024": lambda: K.get_fused_lanes("float64", True, "bumpy", "literal", "gear3", 1024).steps.module,
     # the grid barrier (atomics, volatile polls, fences)
-    "grid f64 gear3 block 64": lambda: K.get_fused_lanes("float64", True, "bumpy", "literal", "gear3", 64,
-                                                         grid=True).steps.module,
+    "grid fence f64 gear3 block 64": lambda: K.get_fused_lanes("float64", True, "bumpy", "literal", "gear3", 64,
+                                                               grid=True, barrier="fence").steps.module,
+    "grid acqrel f64 gear3 block 128": lambda: K.get_fused_lanes("float64", True, "bumpy", "literal", "gear3", 128,
+                                                                grid=True, barrier="acqrel").steps.module,
     "grid f32 verlet block 32": lambda: K.get_fused_lanes("float32", True, "bumpy", "cundall", "verlet", 32,
                                                           grid=True).steps.module,
 }

@@ -242,6 +242,11 @@ class Simulation:
     #: on CUDA, the automatic choice runs a system too large for the loop kernel (FUSED_MAX_N)
     #: on the grid kernel up to this many disks in all, else on the graph path
     GRID_MAX_N = 16384
+    #: the grid barrier's implementation (kernels.GRID_BARRIERS): "acqrel" (PTX release/acquire
+    #: operations: 1.02 us a barrier on an H100, long slope 1.70e5 steps/s) or "fence"
+    #: (__threadfence, the cooperative-groups pattern: 1.34 us, 1.60e5); both equal the loop
+    #: kernel bit for bit on the H100 (scripts/grid_probe.py, scripts/gpu_check.py)
+    GRID_BARRIER = "acqrel"
 
     def _choose_path(self, path: str, fused: str = "auto", fused_block: int | None = None) -> str:
         if path not in self.PATHS:
@@ -307,7 +312,8 @@ class Simulation:
                 self.pub_v = wp.zeros(2 * n, dtype=self.k.vec2, device=self.device)
                 self.pub_w = wp.zeros(2 * n, dtype=self.k.real, device=self.device)
                 self.kl = K.get_fused_lanes(self.precision, self.tangential, self.scene.floor.kind, self.sliding,
-                                            self.integrator, int(fused_block), grid=fused == "grid")
+                                            self.integrator, int(fused_block), grid=fused == "grid",
+                                            barrier=self.GRID_BARRIER)
             else:
                 self.fused_lanes = int(min(self.FUSED_MAX_B, 32 * math.ceil(n_max / 32))) if self.device.is_cuda else 1
                 # native loops on the CPU (vectorised; the same bits: tests/test_fused.py)

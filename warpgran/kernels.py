@@ -1206,6 +1206,43 @@ def grid_sync(bar: wp.array(dtype=wp.int64), nblocks: int, max_polls: int, error
     ...
 
 
+@wp.func_native(
+    """
+#if defined(__CUDA_ARCH__)
+__syncthreads();
+if (threadIdx.x == 0) {
+    // grid_sync's counter protocol with release/acquire operations instead of the two full
+    // fences: the arrival is an acq_rel atomic, the polls are acquire loads
+    unsigned long long* c = (unsigned long long*)bar.data;
+    unsigned long long nb = (unsigned long long)nblocks;
+    unsigned long long one = 1ull, old, now;
+    asm volatile("atom.acq_rel.gpu.global.add.u64 %0, [%1], %2;" : "=l"(old) : "l"(c), "l"(one) : "memory");
+    unsigned long long target = (old / nb + 1ull) * nb;
+    long long polls = 0;
+    do {
+        asm volatile("ld.acquire.gpu.global.u64 %0, [%1];" : "=l"(now) : "l"(c) : "memory");
+        if (now >= target) break;
+        if (++polls > (long long)max_polls) {
+            atomicAdd(errors.data + @ERR@, 1);
+            errors.data[@NERR@ + @ERR@] = (int)blockIdx.x;
+            break;
+        }
+    } while (true);
+}
+__syncthreads();
+#endif
+""".replace("@ERR@", str(ERR_BARRIER)).replace("@NERR@", str(N_ERRORS))
+)
+def grid_sync_acqrel(bar: wp.array(dtype=wp.int64), nblocks: int, max_polls: int,
+                     errors: wp.array(dtype=wp.int32)):
+    """:func:`grid_sync` with release/acquire PTX operations in place of ``__threadfence()``."""
+    ...
+
+
+#: the grid kernel's barrier implementations (Simulation.GRID_BARRIER picks one)
+GRID_BARRIERS = {"fence": grid_sync, "acqrel": grid_sync_acqrel}
+
+
 @dataclasses.dataclass(frozen=True)
 class FusedSet:
     steps: object  # the fused kernel: launched dim = (n_replicas, B), block_dim = B
@@ -1531,7 +1568,7 @@ class LaneSet:
 
 @functools.cache
 def get_fused_lanes(precision: str, tangential: bool, floor: str, sliding: str, integrator: str,
-                    block: int, grid: bool = False) -> LaneSet:
+                    block: int, grid: bool = False, barrier: str = "acqrel") -> LaneSet:
     """The lane-per-disk fused kernels of one physics configuration, integrator and thread-block
     size (``launch_bounds`` = block, so the compiler keeps each lane's registers within it).
 
@@ -1541,7 +1578,8 @@ def get_fused_lanes(precision: str, tangential: bool, floor: str, sliding: str, 
     ``grid``: the step's barrier spans every thread block of the launch (:func:`grid_sync`), so
     a replica may span many blocks: one large system (the long slope's 1000 disks) runs on
     several SMs in one launch per block of steps, instead of the graph path's ~8 kernels per
-    step. Blocks then hold consecutive disks, whatever their replicas."""
+    step. Blocks then hold consecutive disks, whatever their replicas. ``barrier`` names its
+    implementation in :data:`GRID_BARRIERS`."""
     if block < 1 or block > 1024:
         raise ValueError(f"block = {block}: allowed 1 ... 1024")
     ks = get_kernels(precision, tangential, floor, sliding)
@@ -1559,7 +1597,11 @@ def get_fused_lanes(precision: str, tangential: bool, floor: str, sliding: str, 
     BLOCK = int(block)
     ERR_NBR = ERR_NEIGHBOR_OVERFLOW
     GRID = bool(grid)
-    tag = f"{precision}_{'t' if tangential else 'n'}_{floor}_{sliding}_{integrator}_b{BLOCK}{'_grid' if GRID else ''}"
+    if barrier not in GRID_BARRIERS:
+        raise ValueError(f"barrier = {barrier!r}: allowed {sorted(GRID_BARRIERS)}")
+    gsync = GRID_BARRIERS[barrier]
+    gtag = f"_grid_{barrier}" if GRID else ""
+    tag = f"{precision}_{'t' if tangential else 'n'}_{floor}_{sliding}_{integrator}_b{BLOCK}{gtag}"
     mod = f"warpgran_lanes_{tag}"
     max_polls = GRID_BARRIER_POLLS
     # every kernel of the module is launched with block_dim = BLOCK: each needs the bound (a
@@ -1860,7 +1902,7 @@ def get_fused_lanes(precision: str, tangential: bool, floor: str, sliding: str, 
                         pub_v[nxt + i] = vi
                         pub_w[nxt + i] = wi
             if wp.static(GRID):
-                grid_sync(bar, n_blk, max_polls, errors)
+                gsync(bar, n_blk, max_polls, errors)
             else:
                 block_sync()
         if run != 0:

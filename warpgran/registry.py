@@ -26,6 +26,10 @@ GPU_STEPS_PER_S, GPU_PARTICLE_STEPS_PER_S = 6e4, 4e9  # the graph path (NVIDIA H
 # the fused path (replicas of <= Simulation.FUSED_MAX_N["cuda"] disks): 2.6e5 steps/s for one
 # 50-disk system, 1.2e5 for the 630-replica phase diagram (H100)
 GPU_FUSED_STEPS_PER_S, GPU_FUSED_PARTICLE_STEPS_PER_S = 1.2e5, 4.4e9
+# the grid kernel (larger systems of <= Simulation.GRID_MAX_N disks, session 6): 1.6-1.7e5 steps/s
+# for the 1000-disk slope early, 7.5-8e4 once it clusters (the thesis run: 5e7 steps in 623 s),
+# 1.1e5 at 16000 disks (H100)
+GPU_GRID_STEPS_PER_S, GPU_GRID_PARTICLE_STEPS_PER_S = 8e4, 1.8e9
 
 
 @dataclasses.dataclass
@@ -77,6 +81,8 @@ def estimate(cfg) -> dict:
 
     if int(scene.counts().max()) <= Simulation.FUSED_MAX_N["cuda"]:
         gpu = steps / min(GPU_FUSED_STEPS_PER_S, GPU_FUSED_PARTICLE_STEPS_PER_S / n)
+    elif n <= Simulation.GRID_MAX_N:
+        gpu = steps / min(GPU_GRID_STEPS_PER_S, GPU_GRID_PARTICLE_STEPS_PER_S / n)
     else:
         gpu = steps / min(GPU_STEPS_PER_S, GPU_PARTICLE_STEPS_PER_S / n)
     hint = (cfg.experiment.get("params") or {}).get("cpu_s_estimate")
