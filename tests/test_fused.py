@@ -301,3 +301,26 @@ def test_lane_kernel_parameters(table61):
     with pytest.raises(ParameterError, match="fused_block = 48 is invalid: allowed a multiple of 32"):
         Simulation(sc, table61, path="fused", fused="grid", fused_block=48)
     assert Simulation(sc, table61, path="fused").fused_kernel == "loop"  # the CPU's choice
+
+
+@pytest.mark.parametrize("tangential", [True, False])
+def test_grouped_neighbour_loop_equals_the_plain_one(table61, tangential):
+    """CUDA walks a disk's neighbour list in groups of four (indices, then positions, loaded
+    before use); the CPU walks it one at a time with the pair term written out. Forcing the
+    grouped loop on the CPU must give the same trajectory to the last bit: a dense polydisperse
+    gas (lists of up to 8, so they span groups and end mid-group), frictional and frictionless."""
+    from warpgran import kernels as K
+
+    mat = table61 if tangential else M.from_restitution(0.7, -1.0, 5e4, 0.0)
+    sc = S.gas(256, 17.0, 17.0, speed=5.0, diameters=(0.8, 1.0), seed=5)
+    runs = []
+    for grouped in (False, True):
+        sim = Simulation(sc, mat, integrator="gear3", dt=1e-4, path="graph", skin=0.8)
+        sim.k = K.get_kernels(sim.precision, sim.tangential, sc.floor.kind, sim.sliding, nbr_groups=grouped)
+        sim.run(3000)
+        runs.append(sim)
+    counts = runs[0].nbr_count.numpy()
+    assert runs[0].n_builds > 3  # the lattice start has melted
+    assert counts.max() >= 6 and (counts % 4 != 0).any()  # lists end mid-group and span groups
+    assert runs[0].observables().begun_pp.sum() > 100
+    _assert_same(*runs)

@@ -126,6 +126,20 @@ def accessors(precision: str) -> dict:
     return out
 
 
+@wp.func_native(
+    """
+#if defined(__CUDA_ARCH__)
+return 0;
+#else
+return 1;
+#endif
+"""
+)
+def on_cpu() -> int:
+    """1 in the CPU build of a kernel, 0 in its CUDA build (a constant the compiler folds)."""
+    ...
+
+
 @dataclasses.dataclass(frozen=True)
 class KernelSet:
     real: type
@@ -151,8 +165,11 @@ class KernelSet:
 
 
 @functools.cache
-def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> KernelSet:
-    """Kernels for one physics configuration (cached; compiled on first launch)."""
+def get_kernels(precision: str, tangential: bool, floor: str, sliding: str, nbr_groups: bool = False) -> KernelSet:
+    """Kernels for one physics configuration (cached; compiled on first launch).
+
+    ``nbr_groups``: the force sum walks the neighbour list in groups of four on the CPU too
+    (CUDA always does: see contact_sum); for the test that holds the two loops equal."""
     if precision == "float64":
         real, vec2 = wp.float64, wp.vec2d
     elif precision == "float32":
@@ -167,7 +184,8 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
     # spin: only the tangential force exerts torque (eq. 3.7 via the lever arm), so without it
     # omega is constant and its integration (and the stores of omega, alpha, alpha') is skipped
     SPIN = TANG
-    tag = f"{precision}_{'t' if TANG else 'n'}_{floor}_{sliding}"
+    GROUPED = bool(nbr_groups)
+    tag = f"{precision}_{'t' if TANG else 'n'}_{floor}_{sliding}{'_grouped' if GROUPED else ''}"
     mod = f"warpgran_kernels_{tag}"
     kernel = functools.partial(wp.kernel, module=mod, enable_backward=False)
     func = functools.partial(wp.func, module=mod)
@@ -422,6 +440,73 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
         return n_new
 
     @func
+    def pair_term(
+        i: int,
+        j: int,
+        pj: vec2,
+        rj: real,
+        xi: vec2,
+        vi: vec2,
+        wi: real,
+        ri: real,
+        mi: real,
+        k_n: real,
+        eta_n: real,
+        k_t: real,
+        eta_t: real,
+        mu: real,
+        mass: wp.array(dtype=real),
+        L: real,
+        Ly: real,
+        dt: real,
+        lead: real,
+        K: int,
+        v: wp.array(dtype=vec2),
+        w: wp.array(dtype=real),
+        base: int,
+        c_partner: wp.array(dtype=wp.int32),
+        c_ut: wp.array(dtype=real),
+        old: int,
+        n_old: int,
+        new: int,
+        errors: wp.array(dtype=wp.int32),
+        fi: vec2,
+        ti: real,
+        n_new: int,
+        n_pp: int,
+        began_pp: int,
+    ):
+        """One neighbour j (at pj, radius rj) of disk i in :func:`contact_sum`: adds its force and
+        torque if the two overlap (eqs. 3.1-3.7), carries its u_t, counts it; returns the sums."""
+        d = min_image(xi - pj, L, Ly)
+        rs = ri + rj
+        d2 = wp.dot(d, d)
+        if d2 < rs * rs:
+            if d2 == real(0.0):
+                wp.atomic_add(errors, ERR_COINCIDENT, 1)
+                errors[N_ERRORS + ERR_COINCIDENT] = i
+                return fi, ti, n_new, n_pp, began_pp
+            dist = wp.sqrt(d2)
+            nrm = d / dist
+            mj = ld_r(mass, j)
+            m2 = real(2.0) * (mi * mj) / (mi + mj)
+            found, ut = slot_lookup(c_partner, c_ut, old, n_old, j)
+            delta = rs - dist
+            ai = ri - real(0.5) * delta
+            aj = rj - real(0.5) * delta
+            fc, ft, ut_new = contact_law(
+                nrm, delta, vi - ld_v(v, base + j), ai * wi + aj * ld_r(w, base + j), m2,
+                k_n, eta_n, k_t, eta_t, mu, ut, dt, lead,
+            )
+            fi = fi + fc
+            ti = ti - ai * ft
+            n_new = slot_store(c_partner, c_ut, new, n_new, K, j, ut_new, errors, i)
+            n_pp += 1
+            if found == 0:
+                began_pp += 1
+        return fi, ti, n_new, n_pp, began_pp
+
+    @func
     def contact_sum(
         i: int,
         par: int,
@@ -476,35 +561,77 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str) -> K
         n_fl = int(0)
         began_pp = int(0)
         began_fl = int(0)
-        for q in range(ld_i(nbr_count, i)):
-            j = ld_i(nbr, i * max_nbr + q)
-            d = min_image(xi - ld_v(x, base + j), L, Ly)
-            rj = ld_r(radius, j)
-            rs = ri + rj
-            d2 = wp.dot(d, d)
-            if d2 < rs * rs:
-                if d2 == real(0.0):
-                    wp.atomic_add(errors, ERR_COINCIDENT, 1)
-                    errors[N_ERRORS + ERR_COINCIDENT] = i
-                    continue
-                dist = wp.sqrt(d2)
-                nrm = d / dist
-                mj = ld_r(mass, j)
-                m2 = real(2.0) * (mi * mj) / (mi + mj)
-                found, ut = slot_lookup(c_partner, c_ut, old, n_old, j)
-                delta = rs - dist
-                ai = ri - real(0.5) * delta
-                aj = rj - real(0.5) * delta
-                fc, ft, ut_new = contact_law(
-                    nrm, delta, vi - ld_v(v, base + j), ai * wi + aj * ld_r(w, base + j), m2,
-                    k_n, eta_n, k_t, eta_t, mu, ut, dt, lead,
-                )
-                fi = fi + fc
-                ti = ti - ai * ft
-                n_new = slot_store(c_partner, c_ut, new, n_new, K, j, ut_new, errors, i)
-                n_pp += 1
-                if found == 0:
-                    began_pp += 1
+        cnt = ld_i(nbr_count, i)
+        row = i * max_nbr
+        row_last = row + max_nbr - 1
+        plain = on_cpu()  # (a compile-time constant: the other branch is dropped)
+        if wp.static(GROUPED):
+            plain = 0
+        if plain != 0:
+            # the CPU: one neighbour at a time, the pair term written out (through pair_term the
+            # CPU step was 8% slower); tests/test_fused.py holds it to the grouped loop bit for bit
+            for q in range(cnt):
+                j = ld_i(nbr, row + q)
+                d = min_image(xi - ld_v(x, base + j), L, Ly)
+                rj = ld_r(radius, j)
+                rs = ri + rj
+                d2 = wp.dot(d, d)
+                if d2 < rs * rs:
+                    if d2 == real(0.0):
+                        wp.atomic_add(errors, ERR_COINCIDENT, 1)
+                        errors[N_ERRORS + ERR_COINCIDENT] = i
+                        continue
+                    dist = wp.sqrt(d2)
+                    nrm = d / dist
+                    mj = ld_r(mass, j)
+                    m2 = real(2.0) * (mi * mj) / (mi + mj)
+                    found, ut = slot_lookup(c_partner, c_ut, old, n_old, j)
+                    delta = rs - dist
+                    ai = ri - real(0.5) * delta
+                    aj = rj - real(0.5) * delta
+                    fc, ft, ut_new = contact_law(
+                        nrm, delta, vi - ld_v(v, base + j), ai * wi + aj * ld_r(w, base + j), m2,
+                        k_n, eta_n, k_t, eta_t, mu, ut, dt, lead,
+                    )
+                    fi = fi + fc
+                    ti = ti - ai * ft
+                    n_new = slot_store(c_partner, c_ut, new, n_new, K, j, ut_new, errors, i)
+                    n_pp += 1
+                    if found == 0:
+                        began_pp += 1
+        else:
+            # CUDA: the list in groups of four: the four indices, then the four partners' positions
+            # and radii, are loaded before any is used, so a lane waits for two memory round trips
+            # per group instead of two per neighbour (entries past the count are earlier builds' or
+            # zeros, always valid disk indices; their terms are skipped). Same terms, same order.
+            for q in range(0, cnt, 4):
+                j0 = ld_i(nbr, row + q)
+                j1 = ld_i(nbr, wp.min(row + q + 1, row_last))
+                j2 = ld_i(nbr, wp.min(row + q + 2, row_last))
+                j3 = ld_i(nbr, wp.min(row + q + 3, row_last))
+                p0 = ld_v(x, base + j0)
+                p1 = ld_v(x, base + j1)
+                p2 = ld_v(x, base + j2)
+                p3 = ld_v(x, base + j3)
+                r0 = ld_r(radius, j0)
+                r1 = ld_r(radius, j1)
+                r2 = ld_r(radius, j2)
+                r3 = ld_r(radius, j3)
+                fi, ti, n_new, n_pp, began_pp = pair_term(
+                    i, j0, p0, r0, xi, vi, wi, ri, mi, k_n, eta_n, k_t, eta_t, mu, mass, L, Ly, dt, lead, K, v, w,
+                    base, c_partner, c_ut, old, n_old, new, errors, fi, ti, n_new, n_pp, began_pp)
+                if q + 1 < cnt:
+                    fi, ti, n_new, n_pp, began_pp = pair_term(
+                        i, j1, p1, r1, xi, vi, wi, ri, mi, k_n, eta_n, k_t, eta_t, mu, mass, L, Ly, dt, lead, K, v, w,
+                        base, c_partner, c_ut, old, n_old, new, errors, fi, ti, n_new, n_pp, began_pp)
+                if q + 2 < cnt:
+                    fi, ti, n_new, n_pp, began_pp = pair_term(
+                        i, j2, p2, r2, xi, vi, wi, ri, mi, k_n, eta_n, k_t, eta_t, mu, mass, L, Ly, dt, lead, K, v, w,
+                        base, c_partner, c_ut, old, n_old, new, errors, fi, ti, n_new, n_pp, began_pp)
+                if q + 3 < cnt:
+                    fi, ti, n_new, n_pp, began_pp = pair_term(
+                        i, j3, p3, r3, xi, vi, wi, ri, mi, k_n, eta_n, k_t, eta_t, mu, mass, L, Ly, dt, lead, K, v, w,
+                        base, c_partner, c_ut, old, n_old, new, errors, fi, ti, n_new, n_pp, began_pp)
 
         if wp.static(FLOOR == FLOOR_FLAT):
             if xi[1] < ri:
