@@ -98,6 +98,45 @@ def test_native_cpu_loops_equal_the_kernel_language_loops(table61, monkeypatch, 
     assert o0.begun_pp.sum() + o0.begun_floor.sum() > 0  # contacts happened
 
 
+def _high_flyer():
+    """A 600-disk slope with one disk 400 above the rest: the open-y cell grid is capped at 2 n
+    cells, so its rows must stretch (native.rebuild_block)."""
+    sc = S.slope(600, 0.45, floor="bumpy", n_s=600, seed=7)
+    sc.x[5, 1] += 400.0
+    return sc
+
+
+CELL_CASES = {
+    # name: (scene, integrator, precision, skin, steps); every replica above native.CELL_MIN disks
+    "slope 600, gear3": (lambda: S.slope(600, 0.45, floor="bumpy", n_s=600, seed=3), "gear3", "float64", 0.02, 3000),
+    "periodic gas 700 (y folded), verlet": (lambda: S.gas(700, 40.0, 30.0, speed=3.0, seed=4, diameters=(0.8, 1.0)),
+                                             "verlet", "float64", 0.05, 2000),
+    "slope with a disk 400 up, ab2": (_high_flyer, "ab2", "float64", 0.02, 3000),
+    "batch of 2 x 600, gear3": (lambda: S.Scene.stack([S.slope(600, 0.45, floor="bumpy", n_s=600, seed=s)
+                                                       for s in (1, 2)]), "gear3", "float64", 0.01, 4000),
+    "periodic gas 700, float32": (lambda: S.gas(700, 40.0, 30.0, speed=3.0, seed=5, diameters=(0.8, 1.0)),
+                                  "gear3", "float32", 0.05, 2000),
+}
+
+
+@pytest.mark.parametrize("case", list(CELL_CASES))
+def test_native_cell_list_rebuild_equals_the_all_pairs_search(table61, monkeypatch, case):
+    """Replicas of more than native.CELL_MIN disks rebuild their list on the CPU through a cell
+    list (O(N)) and sort each list ascending: the all-pairs search's lists, so the trajectory of
+    the kernel-language loops to the last bit (open and folded y, a capped y grid, a batch)."""
+    from warpgran import native
+
+    make, integrator, precision, skin, steps = CELL_CASES[case]
+    assert min(make().counts()) > native.CELL_MIN
+    runs = []
+    for nat_ in (True, False):
+        monkeypatch.setattr(Simulation, "FUSED_NATIVE", nat_)
+        runs.append(_run(make(), table61, steps, integrator=integrator, path="fused", precision=precision, skin=skin,
+                         block=500))
+    assert runs[0].n_builds == runs[1].n_builds > 3
+    _assert_same(*runs)
+
+
 def test_fused_batch_replica_equals_the_system_alone(table61):
     """Issue 4's batched-equals-single check on the fused path: each replica of a batch (own
     angle, material, seed) follows the trajectory of the same system run alone, bit for bit."""
@@ -193,9 +232,13 @@ def test_automatic_path_choice(table61):
     assert small.path == "fused"
     thesis = Simulation(S.slope(1000, 0.45, floor="bumpy", n_s=1000, seed=0), table61, dt=1e-4)
     assert thesis.path == "fused"  # the thesis' long slope runs fused
-    big = Simulation(S.slope(4100, 0.45, floor="bumpy", n_s=4100, seed=0), table61, dt=1e-4)
-    assert big.path == "graph"  # the CPU limit is Simulation.FUSED_MAX_N["cpu"] disks per replica
-    assert 4000 <= Simulation.FUSED_MAX_N["cpu"] < 4100
+    big = Simulation(S.slope(5000, 0.45, floor="bumpy", n_s=5000, seed=0), table61, dt=1e-4)
+    assert big.path == "fused"  # no CPU limit: the native rebuild is a cell list above native.CELL_MIN
+    assert Simulation(S.slope(5000, 0.45, floor="bumpy", n_s=5000, seed=0), table61, dt=1e-4,
+                      path="graph").path == "graph"
+    unsorted = S.Scene.stack([S.slope(20, 0.45, floor="bumpy", n_s=20, seed=s) for s in (0, 1)])
+    unsorted.replica[:] = np.arange(unsorted.n) % 2  # replicas interleaved: only the graph path takes them
+    assert Simulation(unsorted, table61, dt=1e-4).path == "graph"
     with pytest.raises(ParameterError, match="path = 'warp' is invalid"):
         Simulation(S.binary_collision(v_rel=1.0), table61, path="warp")
 

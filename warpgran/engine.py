@@ -108,7 +108,7 @@ class Simulation:
         path: "graph" (per-disk kernels, a graph of launches per block of steps: any size),
             "fused" (one kernel per block of steps, one thread block per replica: small systems,
             see :func:`warpgran.kernels.get_fused`) or "auto" (fused when every replica has at most
-            :attr:`FUSED_MAX_N` disks on this device: 4096 on the CPU, 512 on CUDA; on CUDA larger
+            :attr:`FUSED_MAX_N` disks on this device: any on the CPU, 512 on CUDA; on CUDA larger
             systems of up to :attr:`GRID_MAX_N` disks in all run on the grid kernel; else graph).
         fused: which fused kernel: "lane" (one thread per disk, its state in registers, one
             barrier per step: :func:`warpgran.kernels.get_fused_lanes`; CUDA, replicas of at most
@@ -215,15 +215,16 @@ class Simulation:
             raise RuntimeError(f"non-contiguous arrays {strided}: the kernels' raw indexing needs contiguous ones")
         self._prime()
 
-    #: largest replica (disks) the automatic choice runs on the fused per-system kernel: on the CPU
-    #: its all-pairs list rebuild (O(N^2) per rebuild, one lane per replica) loses to the cell list
-    #: for large systems. With the native loops (session 5; Gear3, one core, docs/performance.md)
-    #: fused/graph = 1.84x / 1.40x / 1.09x at 1000 / 4000 / 16000 disks on the long slope, and
-    #: 1.54x / 1.06x / 0.41x in a hot gas rebuilding its list every ~160 steps. On a GPU one thread block of up to FUSED_MAX_B lanes runs a
+    #: largest replica (disks) the automatic choice runs on the fused per-system kernel. On the
+    #: CPU: no limit since session 6, when the native list rebuild of replicas above
+    #: native.CELL_MIN disks became a cell list (O(N)): fused/graph = 2.0x at 1000 ... 16000 disks
+    #: and 1.7x at 64000 on the long slope, 1.9-2.0x and 1.5x in a hot gas rebuilding every ~150
+    #: steps, 1.6x for a 250000-disk dense pack (Gear3, one core, docs/performance.md; with the
+    #: all-pairs rebuild it was 1.09x and 0.41x at 16000). On a GPU one thread block of up to FUSED_MAX_B lanes runs a
     #: replica. Measured (docs/performance.md, NVIDIA H100): fused/graph = 3.7x at 128 disks, 3.3x
     #: at 256, 1.7x at 512, 0.69x at 1000 (one block per system; the all-pairs rebuild and a single
     #: block per GPU leave it latency-bound).
-    FUSED_MAX_N = {"cpu": 4096, "cuda": 512}
+    FUSED_MAX_N = {"cpu": 2**62, "cuda": 512}
     #: On the CPU the fused kernel's integrator pass and list search run as native loops clang
     #: vectorises (warpgran.native; 1.1-1.3x on the long slope, the same bits); False: the
     #: kernel-language loops (the reference the tests compare with).
@@ -319,6 +320,10 @@ class Simulation:
                 # native loops on the CPU (vectorised; the same bits: tests/test_fused.py)
                 self.kf = K.get_fused(self.precision, self.tangential, self.scene.floor.kind, self.sliding,
                                       self.integrator, native=self.device.is_cpu and self.FUSED_NATIVE)
+                # the native rebuild's cell list (CPU; replicas run one after another, so one
+                # replica's worth: native.rebuild_block)
+                n_scr = 5 * n_max + 8 if self.device.is_cpu else 1
+                self.fused_scratch = wp.zeros(n_scr, dtype=wp.int32, device=self.device)
             self.fused_kernel = fused
         return path
 
@@ -529,7 +534,7 @@ class Simulation:
                 R(self.dt), lead, self.K, self.x, self.v, self.w, self.a, self.alpha, b, b3, self.step_counter,
                 self.nbr, self.nbr_count, self.max_nbr, self.x_ref, self.c_partner, self.c_ut, self.c_count,
                 self.f, self.tau, self.obs_pp_steps, self.obs_fl_steps, self.obs_multi_steps, self.obs_pp_begun,
-                self.obs_fl_begun, self.obs_energy, self.errors,
+                self.obs_fl_begun, self.obs_energy, self.errors, self.fused_scratch,
             ],
         )
         # the same block_dim as the steps kernel: one compiled variant of the module

@@ -1512,6 +1512,7 @@ def _get_fused(precision: str, tangential: bool, floor: str, sliding: str, integ
         obs_fl_begun: wp.array(dtype=wp.int64),
         obs_energy: wp.array(dtype=wp.float64),
         errors: wp.array(dtype=wp.int32),
+        scratch: wp.array(dtype=wp.int32),
     ):
         """``nsteps`` steps of replica ``rep`` (the same sequence as Simulation._launch_steps):
         Gear: predict (first step), then per step [rebuild?] forces, correct (+ predict of the
@@ -1559,7 +1560,7 @@ def _get_fused(precision: str, tangential: bool, floor: str, sliding: str, integ
             # and the next write comes after the force barrier below: all lanes agree
             if ld_l(rep_flag, 2 * rep + par) == gstep or (s == 0 and pending != 0):
                 if wp.static(NATIVE):
-                    rebuild_native(lo, hi, x, radius, L, Ly, skin, max_nbr, nbr, nbr_count, x_ref, errors)
+                    rebuild_native(lo, hi, x, radius, L, Ly, skin, max_nbr, nbr, nbr_count, x_ref, errors, scratch)
                 else:
                     for i in range(lo + lane, hi, B):
                         rebuild_disk(i, lo, hi, x, radius, L, Ly, skin, max_nbr, nbr, nbr_count, x_ref, errors)

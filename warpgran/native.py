@@ -190,6 +190,10 @@ _BODIES = {"gear3": _gear, "ab2": _ab2, "verlet": _verlet}
 # kernels.rebuild_disk for every disk of the replica: an all-pairs search whose distance test runs
 # vectorised over chunks of 64 candidates; a chunk with a hit is scanned again in order, so the
 # list holds the same neighbours in the same (ascending) order
+#: replicas above this many disks rebuild their list through a cell list (below, the vectorised
+#: all-pairs search is as fast)
+CELL_MIN = 512
+
 _REBUILD = _TYPE_AND_FOLD + """
 const R* __restrict__ X = (const R*)x.data;
 const R* __restrict__ RA = (const R*)radius.data;
@@ -197,6 +201,55 @@ R* __restrict__ XR = (R*)x_ref.data;
 int* __restrict__ NB = (int*)nbr.data;
 int* __restrict__ NC = (int*)nbr_count.data;
 int* EC = (int*)errors.data;
+// Replicas of more than {CELL_MIN} disks: a cell list in the scratch array (cells at least the
+// largest reach 2 r_max + skin wide, counting-sorted), else the all-pairs search.
+const int n = hi - lo;
+int* SC = (int*)scratch.data;
+const bool cells = n > {CELL_MIN} && scratch.shape[0] >= 5 * n + 8;
+int nx = 1, ny = 1;
+int* CS = SC;                  // cell ends after the counting sort (cells <= 2 n + 2)
+int* IT = SC + (2 * n + 3);    // disk indices by cell
+int* CELL = IT + n;            // each disk's cell
+int* CAND = CELL + n;          // one disk's hits before sorting
+if (cells) {{
+  R rmax = R(0.0), ymin = X[2 * lo + 1], ymax = ymin;
+  for (int i = lo; i < hi; ++i) {{
+    if (RA[i] > rmax) rmax = RA[i];
+    const R y = X[2 * i + 1];
+    if (y < ymin) ymin = y;
+    if (y > ymax) ymax = y;
+  }}
+  const R win = (R(2.0) * rmax + skin) * R(1.000001);  // > r_i + r_j + skin, with a margin for rounding
+  const int cap = 2 * n + 2;
+  double qx = (double)(L / win);
+  nx = qx > (double)cap ? cap : (int)qx;
+  if (nx < 3) nx = 1;
+  R cwx = L / R(nx), cwy, y0 = R(0.0);
+  if (Ly > R(0.0)) {{
+    double qy = (double)(Ly / win);
+    ny = qy > (double)(cap / nx) ? cap / nx : (int)qy;
+    if (ny < 3) ny = 1;
+    cwy = Ly / R(ny);
+  }} else {{
+    y0 = ymin;
+    cwy = win;
+    double qy = (double)((ymax - ymin) / cwy) + 1.0;
+    ny = qy > (double)(cap / nx) ? cap / nx : (int)qy;
+    if (ny < 1) ny = 1;
+    if ((double)(ymax - ymin) / (double)ny >= (double)cwy) cwy = (ymax - ymin) / R(ny) * R(1.000001);
+  }}
+  const int nc = nx * ny;
+  for (int u = 0; u <= nc; ++u) CS[u] = 0;
+  for (int i = lo; i < hi; ++i) {{
+    const R fx = X[2 * i] / cwx, fy = (X[2 * i + 1] - y0) / cwy;  // (NaN: cell 0)
+    const int ux = fx >= R(0.0) ? (fx < R(nx) ? (int)fx : nx - 1) : 0;
+    const int uy = fy >= R(0.0) ? (fy < R(ny) ? (int)fy : ny - 1) : 0;
+    CELL[i - lo] = ux * ny + uy;
+    CS[ux * ny + uy + 1] += 1;
+  }}
+  for (int u = 1; u <= nc; ++u) CS[u] += CS[u - 1];   // CS[u] = start of cell u
+  for (int i = lo; i < hi; ++i) IT[CS[CELL[i - lo]]++] = i;  // now CS[u] = end of cell u
+}}
 auto body = [&](int i) {{
   const R px = X[2 * i], py = X[2 * i + 1], ri = RA[i];
   auto hit = [&](int j) -> int {{
@@ -207,6 +260,38 @@ auto body = [&](int i) {{
     return (j != i && dx * dx + dy * dy < rl * rl) ? 1 : 0;
   }};
   int count = 0;
+  if (cells) {{
+    // the 3 x 3 (or fewer) cells around i's: every j within reach is there (cells >= win wide);
+    // the hits are sorted ascending, so the list is the all-pairs search's
+    const int c = CELL[i - lo], cx = c / ny, cy = c - cx * ny;
+    int m = 0;
+    const int xs = nx >= 3 ? -1 : 0, xe = nx >= 3 ? 1 : 0;
+    int ys = -1, ye = 1;
+    if (Ly > R(0.0) && ny < 3) {{ ys = 0; ye = 0; }}
+    for (int ox = xs; ox <= xe; ++ox) {{
+      int ux = cx + ox; if (ux < 0) ux += nx; else if (ux >= nx) ux -= nx;
+      for (int oy = ys; oy <= ye; ++oy) {{
+        int uy = cy + oy;
+        if (Ly > R(0.0)) {{ if (uy < 0) uy += ny; else if (uy >= ny) uy -= ny; }}
+        else if (uy < 0 || uy >= ny) continue;
+        const int u = ux * ny + uy;
+        for (int k = (u == 0 ? 0 : CS[u - 1]); k < CS[u]; ++k) {{
+          const int j = IT[k];
+          if (hit(j)) CAND[m++] = j;
+        }}
+      }}
+    }}
+    for (int a = 1; a < m; ++a) {{  // insertion sort: lists are short
+      const int v = CAND[a];
+      int b = a - 1;
+      while (b >= 0 && CAND[b] > v) {{ CAND[b + 1] = CAND[b]; --b; }}
+      CAND[b + 1] = v;
+    }}
+    for (int a = 0; a < m; ++a) {{
+      if (count < max_nbr) NB[i * max_nbr + count] = CAND[a];
+      count += 1;
+    }}
+  }} else {{
   for (int j0 = lo; j0 < hi; j0 += 64) {{
     const int j1 = j0 + 64 < hi ? j0 + 64 : hi;
     int nh = 0;
@@ -220,6 +305,7 @@ auto body = [&](int i) {{
         }}
       }}
     }}
+  }}
   }}
   if (count > max_nbr) {{
     EC[{ERR}] += 1;  // (one thread: the CPU)
@@ -293,19 +379,22 @@ def integrator_block(precision: str, integrator: str, spin: bool):
 
 @functools.cache
 def rebuild_block(precision: str):
-    """func(lo, hi, x, radius, L, Ly, skin, max_nbr, nbr, nbr_count, x_ref, errors): the Verlet
-    list of every disk of the replica [lo, hi): every disk j
-    of the replica with |r_ij| < r_i + r_j + skin, in ascending j (the order of the lane kernel)."""
+    """func(lo, hi, x, radius, L, Ly, skin, max_nbr, nbr, nbr_count, x_ref, errors, scratch): the
+    Verlet list of every disk of the replica [lo, hi): every disk j of the replica with
+    |r_ij| < r_i + r_j + skin, in ascending j (the order of the lane kernel). Replicas of more
+    than CELL_MIN disks are searched through a cell list built in ``scratch`` (int32, at least
+    5 n + 8 for n disks; a shorter one falls back to the all-pairs search): O(n) per rebuild,
+    the same lists."""
     if precision not in _CTYPE:
         raise ValueError(f"precision = {precision!r}: allowed 'float64', 'float32'")
     real, vec2 = (wp.float64, wp.vec2d) if precision == "float64" else (wp.float32, wp.vec2f)
-    snippet = _REBUILD.format(R=_CTYPE[precision], ERR=ERR_NEIGHBOR_OVERFLOW, NERR=N_ERRORS)
+    snippet = _REBUILD.format(R=_CTYPE[precision], ERR=ERR_NEIGHBOR_OVERFLOW, NERR=N_ERRORS, CELL_MIN=CELL_MIN)
 
     @_keyed.func_native(snippet, f"native_rebuild_{precision}")
     def rebuild_stub(lo: int, hi: int, x: wp.array(dtype=vec2), radius: wp.array(dtype=real),
              L: real, Ly: real, skin: real, max_nbr: int, nbr: wp.array(dtype=wp.int32),
              nbr_count: wp.array(dtype=wp.int32), x_ref: wp.array(dtype=vec2),
-             errors: wp.array(dtype=wp.int32)): ...
+             errors: wp.array(dtype=wp.int32), scratch: wp.array(dtype=wp.int32)): ...
     return rebuild_stub
 
 
