@@ -1,0 +1,116 @@
+"""What sets a long-slope run's clustering onset? Waiting time against growth (docs/results.md).
+
+    python scripts/onset_statistics.py STORE [STORE ...] [--out docs/img/clustering_onset_aligned.png]
+
+For every replica of every store (a clustering run's ``run.zarr``): the order parameter A(t)
+(chapter6.order_parameter: the largest Fourier mode of the density along x over the mean),
+smoothed over 25 time units; the first time it exceeds 0.15 (the "wait": the uniform stage's
+A is 0.06-0.18) and 0.3 (the onset, as the clustering analysis defines it); the growth time
+between the two; the uniform stage's level (mean A over t = 300-500) and the wave number that
+carries A at the onset. Prints a row per replica and, over the replicas that clustered: the
+share of the onset's variance that the wait carries, the rank correlation of the early level
+with the onset, and the quartiles of wait and growth. The figure: every A(t), and the same
+curves shifted so that they cross 0.15 at t = 0 (if the growth is one process, they collapse).
+"""
+
+import argparse
+import os
+import sys
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))  # run from a checkout
+
+import numpy as np
+import zarr
+from scipy import stats
+
+from warpgran.analysis.chapter6 import order_parameter
+
+WAIT, ONSET, SMOOTH = 0.15, 0.3, 25
+
+
+def smooth(a, w=SMOOTH):
+    """Running mean over w rows (over the rows there are, at the ends)."""
+    k = np.ones(w)
+    return np.convolve(a, k, mode="same") / np.convolve(np.ones_like(a), k, mode="same")
+
+
+def first_time(t, a, level, t_min=100.0):
+    i = np.flatnonzero((a > level) & (t > t_min))
+    return (float(t[i[0]]), int(i[0])) if i.size else (None, None)
+
+
+def rows_of(store):
+    g = zarr.open_group(store, mode="r")
+    rho, t = np.asarray(g["density"], float), np.asarray(g["time"], float)
+    reps = g.attrs.get("replicas") or []
+    seeds = [d.get("seed") for d in reps] if len(reps) == rho.shape[1] else None
+    if seeds is None and rho.shape[1] == 1:
+        seeds = [g.attrs.get("seed")]
+    for r in range(rho.shape[1]):
+        a = smooth(order_parameter(rho[:, r, :]))
+        f = np.abs(np.fft.rfft(rho[:, r, :], axis=-1))
+        t_wait, _ = first_time(t, a, WAIT)
+        t_on, i_on = first_time(t, a, ONSET)
+        yield {
+            "run": f"{os.path.basename(os.path.dirname(os.path.abspath(store)))}: "
+                   + (f"replica {r}" if seeds is None else f"seed {seeds[r]}"),
+            "t": t, "a": a, "t_end": float(t[-1]),
+            "early": float(order_parameter(rho[(t > 300) & (t < 500), r, :]).mean()),
+            "wait": t_wait, "onset": t_on,
+            "k": None if i_on is None else int(f[i_on, 1:].argmax() + 1),
+        }
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("stores", nargs="+")
+    ap.add_argument("--out", default=None, help="write the figure here")
+    a = ap.parse_args(argv)
+    rows = [r for s in a.stores for r in rows_of(s)]
+    print(f"{'run':<34} {'t_end':>6} {'A(300-500)':>10} {'wait (A>0.15)':>13} {'onset (A>0.3)':>13} {'growth':>7} {'k':>3}")
+    for r in rows:
+        grow = None if r["onset"] is None or r["wait"] is None else r["onset"] - r["wait"]
+        print(f"{r['run']:<34} {r['t_end']:6.0f} {r['early']:10.3f} {str(r['wait']):>13} {str(r['onset']):>13} "
+              f"{str(grow):>7} {str(r['k']):>3}")
+    done = [r for r in rows if r["onset"] is not None and r["wait"] is not None]
+    if len(done) >= 3:
+        w = np.array([r["wait"] for r in done])
+        o = np.array([r["onset"] for r in done])
+        g = o - w
+        e = np.array([r["early"] for r in done])
+        rho_s, p_s = stats.spearmanr(e, o)
+        print(f"\n{len(done)} of {len(rows)} replicas clustered; onset {o.min():.0f}-{o.max():.0f} (median {np.median(o):.0f})")
+        print(f"wait to A > {WAIT}: median {np.median(w):.0f}, quartiles {np.percentile(w, 25):.0f}-{np.percentile(w, 75):.0f}")
+        print(f"growth {WAIT} -> {ONSET}: median {np.median(g):.0f}, quartiles {np.percentile(g, 25):.0f}-{np.percentile(g, 75):.0f}")
+        print(f"variance of the onset: wait {np.var(w) / np.var(o):.0%}, growth {np.var(g) / np.var(o):.0%}, "
+              f"covariance {2 * np.cov(w, g, bias=True)[0, 1] / np.var(o):.0%}")
+        print(f"early level A(300-500) against onset: Spearman {rho_s:.2f} (p = {p_s:.3f})")
+        print(f"wave number at the onset: {sorted(set(r['k'] for r in done))}")
+    if a.out:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        fig, ax = plt.subplots(1, 2, figsize=(10, 3.8), sharey=True)
+        for r in rows:
+            ax[0].plot(r["t"], r["a"], lw=0.8)
+            if r["wait"] is not None:
+                ax[1].plot(r["t"] - r["wait"], r["a"], lw=0.8)
+        for x_ in ax:
+            x_.axhline(WAIT, color="k", lw=0.5, ls=":")
+            x_.axhline(ONSET, color="k", lw=0.5, ls="--")
+            x_.set_ylim(0, 0.8)
+        ax[0].set_xlabel("t")
+        ax[0].set_ylabel(f"A(t), smoothed over {SMOOTH}")
+        ax[0].set_title(f"{len(rows)} long-slope runs (N = 1000, L = 1002, sin theta = 0.45)", fontsize=9)
+        ax[1].set_xlabel(f"t - t(A first > {WAIT})")
+        ax[1].set_xlim(-800, 1200)
+        ax[1].set_title("shifted to the end of the wait", fontsize=9)
+        fig.tight_layout()
+        fig.savefig(a.out, dpi=110)
+        print(f"figure: {a.out}")
+
+
+if __name__ == "__main__":
+    main()
