@@ -46,8 +46,9 @@ SCENES = ("long_slope", "collisional", "phase_batch", "dense_pack")
 def build_scene(name: str, seed: int = 0, n: int | None = None):
     from . import scene as S
 
-    if name == "long_slope":
-        return S.slope(1000, 0.45, floor="bumpy", n_s=1000, seed=seed, name=name)
+    if name == "long_slope":  # (n: the same slope with n disks on L = 1.002 n, for scaling)
+        n_disks = n or 1000
+        return S.slope(n_disks, 0.45, floor="bumpy", n_s=n_disks, seed=seed, name=name)
     if name == "collisional":
         return S.slope(50, 0.45, floor="bumpy", n_s=50, seed=seed, name=name)
     if name == "phase_batch":
@@ -124,11 +125,11 @@ def run_warpgran(name, device, precision, integrator, steps, warmup, n=None, see
     }
 
 
-def run_lammps_scene(name, steps, warmup, nprocs, seed=0) -> dict:
+def run_lammps_scene(name, steps, warmup, nprocs, seed=0, n=None) -> dict:
     from . import lammps_ref
     from .material import TABLE_6_1 as m
 
-    sc = build_scene(name, seed=seed)
+    sc = build_scene(name, seed=seed, n=n)
     fl = sc.floor.disk_positions()
     x = np.concatenate([sc.x[:, 0], fl[:, 0]])
     y = np.concatenate([sc.x[:, 1], fl[:, 1]])
@@ -203,7 +204,8 @@ def main(argv=None) -> int:
     p.add_argument("--tangential", nargs="+", default=["auto"], choices=("auto", "on"),
                    help="auto: as the material decides (off for mu = 0); on: force the general build. "
                         "Both: what the no-tangential/no-spin specialisation saves, side by side")
-    p.add_argument("--n", type=int, default=None, help="disks (dense_pack) or replicas (phase_batch)")
+    p.add_argument("--n", type=int, default=None,
+                   help="disks (dense_pack, long_slope: the same slope on L = 1.002 n) or replicas (phase_batch)")
     p.add_argument("--json", default=None, help="write the records to this file")
     p.add_argument("--lammps", action="store_true", help="also run long_slope/collisional in LAMMPS")
     p.add_argument("--lammps-np", type=int, nargs="+", default=[1, 2])
@@ -230,7 +232,7 @@ def main(argv=None) -> int:
                   flush=True)
         if a.lammps and name in ("long_slope", "collisional"):
             for nproc in a.lammps_np:
-                lr = run_lammps_scene(name, a.steps, a.warmup, nproc)
+                lr = run_lammps_scene(name, a.steps, a.warmup, nproc, n=a.n if name == "long_slope" else None)
                 lr["ratio_warpgran_over_this"] = r["particle_steps_per_s"] / lr["particle_steps_per_s"]
                 rows.append(lr)
                 print(f"# {name}: LAMMPS {nproc} rank(s) {lr['particle_steps_per_s']:.3g}; "
