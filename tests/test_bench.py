@@ -1,0 +1,29 @@
+"""The benchmark command runs and writes issue 4's records (a smoke test at tiny sizes: its
+numbers are meaningless here; the measured ones are in docs/performance.md)."""
+
+import json
+
+from warpgran import bench
+
+KEYS = {"scene", "device", "precision", "n_flowing", "steps_per_s", "particle_steps_per_s", "peak_mem_mb"}
+
+
+def test_bench_writes_records_for_each_scene_and_path(tmp_path, capsys):
+    out = tmp_path / "b.json"
+    assert bench.main(["--scene", "long_slope", "collisional", "--n", "60", "--steps", "60", "--warmup", "20",
+                       "--path", "graph", "fused", "--block", "20", "--json", str(out)]) in (0, None)
+    rows = json.loads(out.read_text())
+    assert [(r["scene"], r["path"]) for r in rows] == [
+        ("long_slope", "graph"), ("long_slope", "fused:loop"), ("collisional", "graph"), ("collisional", "fused:loop")]
+    for r in rows:
+        assert KEYS <= set(r) and r["steps_per_s"] > 0 and r["device"].startswith("cpu")
+    assert rows[0]["n_flowing"] == 60 and rows[2]["n_flowing"] == 50  # --n sizes the long slope only
+    assert abs(rows[0]["particle_steps_per_s"] / rows[0]["steps_per_s"] - 60) < 1e-9
+    assert capsys.readouterr().out.count("particle-steps/s") == 4
+
+
+def test_bench_batch_scene(tmp_path):
+    out = tmp_path / "p.json"
+    bench.main(["--scene", "phase_batch", "--n", "3", "--steps", "40", "--warmup", "10", "--json", str(out)])
+    (r,) = json.loads(out.read_text())
+    assert r["n_replicas"] == 3 and r["n_flowing"] == 60 and r["path"] == "fused:loop"
