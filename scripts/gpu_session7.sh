@@ -14,6 +14,8 @@
 #                graph path against the grid kernel at 4 block sizes, phase_batch loop vs grid, the
 #                other GPU checks; then, with MODE2=cluster1, the clustering run on the fastest
 #                grid block (CLPATH is set from the benchmark)
+#   MODE=final   the GPU checks and the small-scene benchmark; with MODE2=onset, then eight more
+#                long-slope seeds (20-27) to t = 3000 on the grid kernel for the rest of the call
 #   MODE=bench   the GPU checks (lane = loop bit for bit) and the benchmark of the three small scenes,
 #                then, with MODE2=cluster1 (or phase, cluster), that mode for the rest of the call
 # EXTRA="..." adds overrides to the runs (a CPU dry run of the logic: EXTRA="run.device=cpu run.t_end=1").
@@ -59,6 +61,17 @@ PY
   python scripts/gpu_check.py 2>&1 | tee $S/check.txt | grep -c PASS
   grep FAIL $S/check.txt
   echo "checks: $SECONDS s"
+  MODE=${MODE2:-none}
+fi
+if [ "$MODE" = final ]; then
+  # session 6's last call: the checks and the benchmark at the final commit, then more onset
+  # seeds (MODE2=onset) for the rest of the call
+  python scripts/gpu_check.py 2>&1 | tee $S/check.txt | grep -c PASS
+  if grep -q FAIL $S/check.txt; then grep FAIL $S/check.txt; echo "GPU checks failed: stopping"; exit 1; fi
+  echo "checks: $SECONDS s"
+  python -m warpgran.bench --device cuda --steps 20000 --warmup 2000 --block 1000 --scene long_slope collisional phase_batch \
+      --json $S/bench_final.json 2>&1 | grep "^#"
+  echo "bench: $SECONDS s"
   MODE=${MODE2:-none}
 fi
 if [ "$MODE" = bench ]; then
@@ -131,6 +144,13 @@ if [ "$MODE" = cluster ]; then
   if [ -n "${LSPS:-}" ] && [ "$LSPS" -gt 0 ]; then TE=$(( (560 - SECONDS) * LSPS / 10000 * 85 / 100 )); [ $TE -gt 5000 ] && TE=5000; fi
   run_resumable cluster "${CL_S:-$((560 - SECONDS))}" \
     "+experiment=clustering scale=thesis run.t_end=$TE run.replicas=8 ${CLPATH:-run.path=graph} run.block=1000 output.snapshot_every=0 experiment.analysis=none" \
+    "--exclude=*.zarr/snapshots*"
+fi
+if [ "$MODE" = onset ]; then
+  # eight more long-slope seeds (20-27) as one batch on the grid kernel, to t = 3000 or the
+  # call's end (docs/results.md, the onset statistics; resumable)
+  run_resumable onset "${CL_S:-$((560 - SECONDS))}" \
+    "+experiment=clustering scale=thesis run.seed=20 run.replicas=8 run.t_end=3000 run.block=1000 output.snapshot_every=0 experiment.analysis=none" \
     "--exclude=*.zarr/snapshots*"
 fi
 if [ "$MODE" = cluster1 ]; then
