@@ -7,7 +7,7 @@
    kernel bit for bit (long slope, 1000 disks on 32 and 8 blocks).
 2. The long slope (Table 6.1, sin theta = 0.45, bumpy floor, N disks on L = 1.002 N, Gear3) at
    N = 1000 ... 16000, graph path against the grid kernel (default block; each barrier
-   variant up to N = 4000), one process,
+   variant up to N = 4000, the default one above), one process,
    alternated; and 8 replicas of 1000 disks (the clustering batch).
 3. The per-step cost without contacts: 1000 disks of a dilute gas (packing 0.02, no gravity).
 Prints one line per measurement (docs/performance.md, session 6).
@@ -77,6 +77,7 @@ def main():
     ap.add_argument("--check-steps", type=int, default=20000, help="steps of the grid = loop checks")
     a = ap.parse_args()
     dev = wp.get_device(a.device)
+    default = Simulation.GRID_BARRIER
     print(f"# device {dev} ({describe(dev)}), {getattr(dev, 'sm_count', '?')} SMs", flush=True)
     for variant in K.GRID_BARRIERS:
         for threads in (32, 128):
@@ -102,7 +103,7 @@ def main():
             d = float(np.abs(s_.state()["x"] - x_ref).max())
             print(f"{'PASS' if d == 0.0 else 'FAIL'} grid ({variant}, block {blk}) = loop, long slope, {a.check_steps} "
                   f"steps: max |dx| {d:.2e}", flush=True)
-    Simulation.GRID_BARRIER = "fence"
+    Simulation.GRID_BARRIER = default
     print(f"{'scene':<24} {'path':<34} {'steps/s':>10} {'p-steps/s':>10} {'rebuilds/1000':>13}", flush=True)
     cases = [(f"long slope N = {n}", lambda n=n: S.slope(n, 0.45, floor="bumpy", n_s=n, seed=1), n) for n in a.n]
     cases.append(("8 x long slope 1000", lambda: S.Scene.stack([S.slope(1000, 0.45, floor="bumpy", n_s=1000, seed=s)
@@ -112,7 +113,7 @@ def main():
     for name, make, n in cases:
         for kw in (dict(path="graph"), *(dict(path="fused", fused="grid", barrier=v) for v in K.GRID_BARRIERS)):
             if "barrier" in kw:
-                if n > 4000 and kw["barrier"] != "fence":
+                if n > 4000 and kw["barrier"] != default:
                     continue
                 Simulation.GRID_BARRIER = kw.pop("barrier")
             try:

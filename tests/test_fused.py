@@ -106,6 +106,17 @@ def _high_flyer():
     return sc
 
 
+def _float32_rows():
+    """The review's float32 case: open y, two disks 1.2999992 apart in y against a reach of 1.3,
+    at heights where (y - y_min) / cell rounds twice in float32 (the cell geometry is in double)."""
+    y0, y1, y2 = 0.5474185943603516, 35.6474494934082, 36.94744873046875
+    pts = [(25.0, y0), (25.0, 40.0), (25.0, y1), (25.0, y2)]
+    pts += [(xx, yy) for yy in np.arange(2.0, 34.0, 1.8) for xx in np.arange(0.75, 49.5, 1.5)]
+    x = np.array(pts[:598])
+    return S.Scene(L=50.0, x=x, v=np.zeros((len(x), 2)), omega=np.zeros(len(x)), diameter=np.ones(len(x)),
+                   gravity=np.zeros((1, 2)))
+
+
 CELL_CASES = {
     # name: (scene, integrator, precision, skin, steps); every replica above native.CELL_MIN disks
     "slope 600, gear3": (lambda: S.slope(600, 0.45, floor="bumpy", n_s=600, seed=3), "gear3", "float64", 0.02, 3000),
@@ -116,6 +127,7 @@ CELL_CASES = {
                                                        for s in (1, 2)]), "gear3", "float64", 0.01, 4000),
     "periodic gas 700, float32": (lambda: S.gas(700, 40.0, 30.0, speed=3.0, seed=5, diameters=(0.8, 1.0)),
                                   "gear3", "float32", 0.05, 2000),
+    "open y at a float32 rounding edge": (_float32_rows, "gear3", "float32", 0.3, 1),
 }
 
 
@@ -131,10 +143,19 @@ def test_native_cell_list_rebuild_equals_the_all_pairs_search(table61, monkeypat
     runs = []
     for nat_ in (True, False):
         monkeypatch.setattr(Simulation, "FUSED_NATIVE", nat_)
-        runs.append(_run(make(), table61, steps, integrator=integrator, path="fused", precision=precision, skin=skin,
-                         block=500))
-    assert runs[0].n_builds == runs[1].n_builds > 3
+        sim = Simulation(make(), table61, dt=1e-4, integrator=integrator, path="fused", precision=precision, skin=skin,
+                         block=500, allow_coarse_float32=True)
+        sim.rebuild_flag.fill_(1)  # the first launch rebuilds in the kernel, whatever the steps
+        sim.run(steps)
+        runs.append(sim)
+    assert runs[0].n_builds == runs[1].n_builds > (3 if steps > 1 else 0)
     _assert_same(*runs)
+    # the lists themselves (the last build's), not only what they gave
+    counts = [r.nbr_count.numpy() for r in runs]
+    assert np.array_equal(*counts)
+    rows = [r.nbr.numpy().reshape(r.n, -1) for r in runs]
+    for i in np.flatnonzero(counts[0]):
+        assert np.array_equal(rows[0][i, :counts[0][i]], rows[1][i, :counts[0][i]]), i
 
 
 def test_fused_batch_replica_equals_the_system_alone(table61):
@@ -320,8 +341,9 @@ def test_grid_kernel_equals_loop_kernel_with_replicas_across_blocks(table61, int
 
 
 def test_grid_kernel_one_long_system(table61):
-    """One 200-disk slope on seven blocks (the shape of the long slope on a GPU), through the
-    command's checkpoint: a grid run resumed on the loop kernel continues bit for bit."""
+    """One 200-disk slope on seven blocks (the shape of the long slope on a GPU), through a
+    checkpoint (Simulation.checkpoint / restore): a grid run continued on the loop kernel
+    equals the loop kernel's run bit for bit."""
     sc = S.slope(200, 0.45, floor="bumpy", n_s=200, seed=2)
     kw = dict(integrator="gear3", dt=1e-4, path="fused", skin=0.1)
     ref = Simulation(sc, table61, fused="loop", **kw)

@@ -259,10 +259,17 @@ class Simulation:
         counts = self.scene.counts()
         n_max = int(counts.max())
         kind = "cuda" if self.device.is_cuda else "cpu"
+        # the grid kernel fits when every block (at most LANE_MAX_BLOCK lanes) has an SM of its own
+        sms = int(getattr(self.device, "sm_count", 0) or 0) if kind == "cuda" else 0
+        grid_fits = kind == "cuda" and contiguous and self.n <= min(self.GRID_MAX_N, self.LANE_MAX_BLOCK * sms)
         if path == "auto":
             path = "fused" if contiguous and n_max <= self.FUSED_MAX_N[kind] else "graph"
-            if path == "graph" and kind == "cuda" and contiguous and fused == "auto" and self.n <= self.GRID_MAX_N:
+            if path == "graph" and fused == "auto" and grid_fits:
                 path, fused = "fused", "grid"
+        if path == "fused" and fused == "auto" and n_max > self.FUSED_MAX_N[kind] and grid_fits:
+            # (run.path=fused with a large system on CUDA, e.g. a resumed run: the grid kernel,
+            # not one thread block looping over a thousand disks)
+            fused = "grid"
         self.fused_kernel = None
         if path == "fused":
             if not contiguous:

@@ -1295,7 +1295,8 @@ def block_sync():
 
 
 #: polls of the grid barrier's counter before it gives up (~0.3-1 us a poll: minutes); a barrier
-#: that times out flags ERR_BARRIER and lets its block go on, so a launch can never hang the GPU
+#: that times out flags ERR_BARRIER and lets its block go on, and every later barrier of the
+#: launch stops waiting once it sees the flag, so such a launch ends in seconds, not hours
 GRID_BARRIER_POLLS = 1 << 28
 
 
@@ -1314,7 +1315,11 @@ if (threadIdx.x == 0) {
     unsigned long long target = (old / nb + 1ull) * nb;
     long long polls = 0;
     while (*((volatile unsigned long long*)c) < target) {
-        if (++polls > (long long)max_polls) {
+        ++polls;
+        // a barrier that timed out in this launch (any block): stop waiting at every later one,
+        // so the launch ends in seconds (the counter still gets every block's arrivals)
+        if ((polls & 1023) == 0 && *((volatile int*)(errors.data + @ERR@)) != 0) break;
+        if (polls > (long long)max_polls) {
             atomicAdd(errors.data + @ERR@, 1);
             errors.data[@NERR@ + @ERR@] = (int)blockIdx.x;
             break;
@@ -1343,18 +1348,32 @@ if (threadIdx.x == 0) {
     unsigned long long* c = (unsigned long long*)bar.data;
     unsigned long long nb = (unsigned long long)nblocks;
     unsigned long long one = 1ull, old, now;
+#if __CUDA_ARCH__ >= 700
     asm volatile("atom.acq_rel.gpu.global.add.u64 %0, [%1], %2;" : "=l"(old) : "l"(c), "l"(one) : "memory");
+#else
+    __threadfence();  // (before sm_70: no acquire/release operations, grid_sync's fences)
+    old = atomicAdd(c, one);
+#endif
     unsigned long long target = (old / nb + 1ull) * nb;
     long long polls = 0;
     do {
+#if __CUDA_ARCH__ >= 700
         asm volatile("ld.acquire.gpu.global.u64 %0, [%1];" : "=l"(now) : "l"(c) : "memory");
+#else
+        now = *((volatile unsigned long long*)c);
+#endif
         if (now >= target) break;
-        if (++polls > (long long)max_polls) {
+        ++polls;
+        if ((polls & 1023) == 0 && *((volatile int*)(errors.data + @ERR@)) != 0) break;  // (see grid_sync)
+        if (polls > (long long)max_polls) {
             atomicAdd(errors.data + @ERR@, 1);
             errors.data[@NERR@ + @ERR@] = (int)blockIdx.x;
             break;
         }
     } while (true);
+#if __CUDA_ARCH__ < 700
+    __threadfence();
+#endif
 }
 __syncthreads();
 #endif

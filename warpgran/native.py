@@ -212,38 +212,50 @@ int* IT = SC + (2 * n + 3);    // disk indices by cell
 int* CELL = IT + n;            // each disk's cell
 int* CAND = CELL + n;          // one disk's hits before sorting
 if (cells) {{
-  R rmax = R(0.0), ymin = X[2 * lo + 1], ymax = ymin;
+  // The cell geometry in double: a pair the R-precision test below accepts is closer (in exact
+  // arithmetic) than the reach 2 r_max + skin times (1 + 1e-6) plus a few ulps of the
+  // coordinates' magnitude in R (the test's own rounding: float32 at x ~ 1000 rounds by 6e-5);
+  // cells at least that wide hold every accepted pair in neighbouring cells.
+  double rmax = 0.0, ymin = (double)X[2 * lo + 1], ymax = ymin;
   for (int i = lo; i < hi; ++i) {{
-    if (RA[i] > rmax) rmax = RA[i];
-    const R y = X[2 * i + 1];
+    if ((double)RA[i] > rmax) rmax = (double)RA[i];
+    const double y = (double)X[2 * i + 1];
     if (y < ymin) ymin = y;
     if (y > ymax) ymax = y;
   }}
-  const R win = (R(2.0) * rmax + skin) * R(1.000001);  // > r_i + r_j + skin, with a margin for rounding
+  const double epsR = sizeof(R) == 4 ? 1.1920928955078125e-07 : 2.220446049250313e-16;
+  const double ay = (ymin < 0.0 ? -ymin : ymin) > (ymax < 0.0 ? -ymax : ymax) ? (ymin < 0.0 ? -ymin : ymin)
+                                                                            : (ymax < 0.0 ? -ymax : ymax);
+  const double mag = (double)L + (Ly > R(0.0) ? (double)Ly : ay) + 2.0 * rmax + (double)skin;
+  const double win = (2.0 * rmax + (double)skin) * (1.0 + 1e-6) + 16.0 * epsR * mag;
   const int cap = 2 * n + 2;
-  double qx = (double)(L / win);
+  const double qx = (double)L / win;
   nx = qx > (double)cap ? cap : (int)qx;
   if (nx < 3) nx = 1;
-  R cwx = L / R(nx), cwy, y0 = R(0.0);
+  const double cwx = (double)L / (double)nx;
+  double cwy = win, y0 = 0.0;
   if (Ly > R(0.0)) {{
-    double qy = (double)(Ly / win);
+    const double qy = (double)Ly / win;
     ny = qy > (double)(cap / nx) ? cap / nx : (int)qy;
     if (ny < 3) ny = 1;
-    cwy = Ly / R(ny);
+    cwy = (double)Ly / (double)ny;
   }} else {{
     y0 = ymin;
-    cwy = win;
-    double qy = (double)((ymax - ymin) / cwy) + 1.0;
-    ny = qy > (double)(cap / nx) ? cap / nx : (int)qy;
-    if (ny < 1) ny = 1;
-    if ((double)(ymax - ymin) / (double)ny >= (double)cwy) cwy = (ymax - ymin) / R(ny) * R(1.000001);
+    const double span = ymax - ymin;
+    if (!(span >= 0.0 && span < 1e300)) {{ ny = 1; y0 = 0.0; }}  // (NaN or inf among the heights)
+    else {{
+      const double qy = span / cwy + 1.0;
+      ny = qy > (double)(cap / nx) ? cap / nx : (int)qy;
+      if (ny < 1) ny = 1;
+      if (span / (double)ny >= cwy) cwy = span / (double)ny * (1.0 + 1e-6);  // capped rows: taller
+    }}
   }}
   const int nc = nx * ny;
   for (int u = 0; u <= nc; ++u) CS[u] = 0;
   for (int i = lo; i < hi; ++i) {{
-    const R fx = X[2 * i] / cwx, fy = (X[2 * i + 1] - y0) / cwy;  // (NaN: cell 0)
-    const int ux = fx >= R(0.0) ? (fx < R(nx) ? (int)fx : nx - 1) : 0;
-    const int uy = fy >= R(0.0) ? (fy < R(ny) ? (int)fy : ny - 1) : 0;
+    const double fx = (double)X[2 * i] / cwx, fy = ((double)X[2 * i + 1] - y0) / cwy;  // (NaN: cell 0)
+    const int ux = fx >= 0.0 ? (fx < (double)nx ? (int)fx : nx - 1) : 0;
+    const int uy = fy >= 0.0 ? (fy < (double)ny ? (int)fy : ny - 1) : 0;
     CELL[i - lo] = ux * ny + uy;
     CS[ux * ny + uy + 1] += 1;
   }}
