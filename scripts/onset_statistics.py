@@ -9,7 +9,7 @@ A is 0.06-0.18) and 0.3 (the onset, as the clustering analysis defines it); the 
 between the two; the uniform stage's level (mean A over t = 300-500) and the wave number that
 carries A at the onset. Prints a row per replica and, over the replicas that clustered: the
 share of the onset's variance that the wait carries, the rank correlation of the early level
-with the onset, and the quartiles of wait and growth. The figure: every A(t), and the same
+with the onset, and the quartiles of wait and growth, for each system size (N, L) apart. The figure: every A(t), and the same
 curves shifted so that they cross 0.15 at t = 0 (if the growth is one process, they collapse).
 """
 
@@ -52,6 +52,7 @@ def rows_of(store):
         t_wait, _ = first_time(t, a, WAIT)
         t_on, i_on = first_time(t, a, ONSET)
         yield {
+            "N": int(g.attrs.get("n_disks", 0)) // max(1, rho.shape[1]), "L": float(g.attrs.get("L", 0.0)),
             "run": f"{os.path.basename(os.path.dirname(os.path.abspath(store)))}: "
                    + (f"replica {r}" if seeds is None else f"seed {seeds[r]}"),
             "t": t, "a": a, "t_end": float(t[-1]),
@@ -59,6 +60,28 @@ def rows_of(store):
             "wait": t_wait, "onset": t_on,
             "k": None if i_on is None else int(f[i_on, 1:].argmax() + 1),
         }
+
+
+def summarize(rows, label):
+    """Print the statistics over the replicas of one size that clustered."""
+    done = [r for r in rows if r["onset"] is not None and r["wait"] is not None]
+    print(f"\n{label}: {len(done)} of {len(rows)} replicas clustered", end="")
+    if len(done) < 3:
+        print(" (too few for statistics)")
+        return
+    w = np.array([r["wait"] for r in done])
+    o = np.array([r["onset"] for r in done])
+    g = o - w
+    e = np.array([r["early"] for r in done])
+    rho_s, p_s = stats.spearmanr(e, o)
+    print(f"; onset {o.min():.0f}-{o.max():.0f} (median {np.median(o):.0f})")
+    print(f"early level A(300-500): median {np.median([r['early'] for r in rows]):.3f}")
+    print(f"wait to A > {WAIT}: median {np.median(w):.0f}, quartiles {np.percentile(w, 25):.0f}-{np.percentile(w, 75):.0f}")
+    print(f"growth {WAIT} -> {ONSET}: median {np.median(g):.0f}, quartiles {np.percentile(g, 25):.0f}-{np.percentile(g, 75):.0f}")
+    print(f"variance of the onset: wait {np.var(w) / np.var(o):.0%}, growth {np.var(g) / np.var(o):.0%}, "
+          f"covariance {2 * np.cov(w, g, bias=True)[0, 1] / np.var(o):.0%}")
+    print(f"early level A(300-500) against onset: Spearman {rho_s:.2f} (p = {p_s:.3f})")
+    print(f"wave number at the onset: {sorted(set(r['k'] for r in done))}")
 
 
 def main(argv=None):
@@ -72,20 +95,9 @@ def main(argv=None):
         grow = None if r["onset"] is None or r["wait"] is None else r["onset"] - r["wait"]
         print(f"{r['run']:<34} {r['t_end']:6.0f} {r['early']:10.3f} {str(r['wait']):>13} {str(r['onset']):>13} "
               f"{str(grow):>7} {str(r['k']):>3}")
-    done = [r for r in rows if r["onset"] is not None and r["wait"] is not None]
-    if len(done) >= 3:
-        w = np.array([r["wait"] for r in done])
-        o = np.array([r["onset"] for r in done])
-        g = o - w
-        e = np.array([r["early"] for r in done])
-        rho_s, p_s = stats.spearmanr(e, o)
-        print(f"\n{len(done)} of {len(rows)} replicas clustered; onset {o.min():.0f}-{o.max():.0f} (median {np.median(o):.0f})")
-        print(f"wait to A > {WAIT}: median {np.median(w):.0f}, quartiles {np.percentile(w, 25):.0f}-{np.percentile(w, 75):.0f}")
-        print(f"growth {WAIT} -> {ONSET}: median {np.median(g):.0f}, quartiles {np.percentile(g, 25):.0f}-{np.percentile(g, 75):.0f}")
-        print(f"variance of the onset: wait {np.var(w) / np.var(o):.0%}, growth {np.var(g) / np.var(o):.0%}, "
-              f"covariance {2 * np.cov(w, g, bias=True)[0, 1] / np.var(o):.0%}")
-        print(f"early level A(300-500) against onset: Spearman {rho_s:.2f} (p = {p_s:.3f})")
-        print(f"wave number at the onset: {sorted(set(r['k'] for r in done))}")
+    for size in sorted({(r["N"], r["L"]) for r in rows}):
+        group = [r for r in rows if (r["N"], r["L"]) == size]
+        summarize(group, f"N = {size[0]}, L = {size[1]:g}")
     if a.out:
         import matplotlib
 
@@ -103,7 +115,8 @@ def main(argv=None):
             x_.set_ylim(0, 0.8)
         ax[0].set_xlabel("t")
         ax[0].set_ylabel(f"A(t), smoothed over {SMOOTH}")
-        ax[0].set_title(f"{len(rows)} long-slope runs (N = 1000, L = 1002, sin theta = 0.45)", fontsize=9)
+        sizes = ", ".join(f"N = {n}, L = {l:g}" for n, l in sorted({(r["N"], r["L"]) for r in rows}))
+        ax[0].set_title(f"{len(rows)} long-slope runs ({sizes}, sin theta = 0.45)", fontsize=9)
         ax[1].set_xlabel(f"t - t(A first > {WAIT})")
         ax[1].set_xlim(-800, 1200)
         ax[1].set_title("shifted to the end of the wait", fontsize=9)
