@@ -24,6 +24,22 @@ def _same(a, b):
     return worst, counts and a.n_builds == b.n_builds
 
 
+def _frozen_check(dev, report, fused, block, layout) -> bool:
+    """Three 20-disk replicas; replica 1 frozen after 500 steps must not move while the others do."""
+    scenes = [S.slope(20, 0.45, floor="bumpy", n_s=20, seed=sd) for sd in (0, 1, 2)]
+    b = Simulation(S.Scene.stack(scenes), M.TABLE_6_1, integrator="gear3", device=dev, path="fused", fused=fused,
+                   fused_block=block)
+    b.run(500)
+    x0 = b.state()["x"]
+    b.set_active([True, False, True])
+    b.run(1000)
+    x1 = b.state()["x"]
+    sel = b.scene.replica == 1
+    ok = np.array_equal(x0[sel], x1[sel]) and not np.array_equal(x0[~sel], x1[~sel])
+    report(f"frozen replica stays put ({fused}, {layout})", ok, "replica 1 frozen")
+    return ok
+
+
 def lane_checks(dev, report) -> bool:
     """The lane-per-disk kernel (barriers, double buffer, packing) against the loop kernel on CUDA:
     the CPU tests run it one step per launch, only a GPU runs a block of steps in lock-step."""
@@ -54,18 +70,7 @@ def lane_checks(dev, report) -> bool:
     good &= ok
     report("lane = loop, long slope N = 1000 (block 1024, gear3)", ok,
            f"max diff {worst:.2e}, E(t=2) = {runs[1].mean_energy()[0]:.4f} (CPU graph: 1.1642)")
-    scenes = [S.slope(20, 0.45, floor="bumpy", n_s=20, seed=sd) for sd in (0, 1, 2)]
-    b = Simulation(S.Scene.stack(scenes), mat, integrator="gear3", device=dev, path="fused", fused="lane",
-                   fused_block=64)
-    b.run(500)
-    x0 = b.state()["x"]
-    b.set_active([True, False, True])
-    b.run(1000)
-    x1 = b.state()["x"]
-    sel = b.scene.replica == 1
-    ok = np.array_equal(x0[sel], x1[sel]) and not np.array_equal(x0[~sel], x1[~sel])
-    good &= ok
-    report("frozen replica stays put (lane, 3 replicas in one block)", ok, "replica 1 frozen")
+    good &= _frozen_check(dev, report, "lane", 64, "3 replicas in one block")
     return good
 
 
@@ -100,18 +105,7 @@ def grid_checks(dev, report) -> bool:
         good &= ok
         report(f"grid = loop, long slope N = 1000 (gear3, block {blk}, {s_.n_blocks} blocks)", ok,
                f"max diff {worst:.2e}, counters equal {counts}, E(t=2) = {s_.mean_energy()[0]:.4f} (CPU graph: 1.1642)")
-    scenes = [S.slope(20, 0.45, floor="bumpy", n_s=20, seed=sd) for sd in (0, 1, 2)]
-    b = Simulation(S.Scene.stack(scenes), mat, integrator="gear3", device=dev, path="fused", fused="grid",
-                   fused_block=32)
-    b.run(500)
-    x0 = b.state()["x"]
-    b.set_active([True, False, True])
-    b.run(1000)
-    x1 = b.state()["x"]
-    sel = b.scene.replica == 1
-    ok = np.array_equal(x0[sel], x1[sel]) and not np.array_equal(x0[~sel], x1[~sel])
-    good &= ok
-    report("frozen replica stays put (grid, 3 replicas across 2 blocks)", ok, "replica 1 frozen")
+    good &= _frozen_check(dev, report, "grid", 32, "3 replicas across 2 blocks")
     return good
 
 
