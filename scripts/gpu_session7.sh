@@ -14,10 +14,10 @@
 #                graph path against the grid kernel at 4 block sizes, phase_batch loop vs grid, the
 #                other GPU checks; then, with MODE2=cluster1, the clustering run on the fastest
 #                grid block (CLPATH is set from the benchmark)
-#   MODE=final   the GPU checks and the small-scene benchmark; with MODE2=onset, then eight more
-#                long-slope seeds (20-27) to t = 3000 on the grid kernel for the rest of the call
-#   MODE=bench   the GPU checks (lane = loop bit for bit) and the benchmark of the three small scenes,
-#                then, with MODE2=cluster1 (or phase, cluster), that mode for the rest of the call
+#   MODE=bench   the GPU checks (all PASS or it stops), the three small scenes on the automatic
+#                paths and beside the graph path; MODE2=onset then runs eight more long-slope
+#                seeds (20-27) to t = 3000 on the grid kernel for the rest of the call (or
+#                MODE2=cluster1, phase, cluster: that mode)
 # EXTRA="..." adds overrides to the runs (a CPU dry run of the logic: EXTRA="run.device=cpu run.t_end=1").
 # Brings back $OUT/s6/* (logs, JSON) and $OUT/phase.tgz / $OUT/cluster.tgz (run dirs).
 set -uo pipefail
@@ -63,23 +63,12 @@ PY
   echo "checks: $SECONDS s"
   MODE=${MODE2:-none}
 fi
-if [ "$MODE" = final ]; then
-  # session 6's last call: the checks and the benchmark at the final commit, then more onset
-  # seeds (MODE2=onset) for the rest of the call
-  python scripts/gpu_check.py 2>&1 | tee $S/check.txt | grep -c PASS
-  if grep -q FAIL $S/check.txt; then grep FAIL $S/check.txt; echo "GPU checks failed: stopping"; exit 1; fi
-  echo "checks: $SECONDS s"
-  python -m warpgran.bench --device cuda --steps 20000 --warmup 2000 --block 1000 --scene long_slope collisional phase_batch \
-      --json $S/bench_final.json 2>&1 | grep "^#"
-  echo "bench: $SECONDS s"
-  MODE=${MODE2:-none}
-fi
 if [ "$MODE" = bench ]; then
   python scripts/gpu_check.py 2>&1 | tee $S/check.txt | grep -c PASS
   if grep -q FAIL $S/check.txt; then grep FAIL $S/check.txt; echo "GPU checks failed: stopping before any long run"; exit 1; fi
   echo "checks: $SECONDS s"
   B="python -m warpgran.bench --device cuda --steps 20000 --warmup 2000 --block 1000"
-  $B --scene phase_batch collisional --path fused --json $S/bench_fused.json 2>&1 | grep "^#"
+  $B --scene long_slope collisional phase_batch --json $S/bench_auto.json 2>&1 | grep "^#"  # grid / loop / loop
   $B --scene long_slope collisional --path graph --json $S/bench_graph.json 2>&1 | grep "^#"
   echo "bench: $SECONDS s"
   MODE=${MODE2:-none}

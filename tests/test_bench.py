@@ -27,3 +27,13 @@ def test_bench_batch_scene(tmp_path):
     bench.main(["--scene", "phase_batch", "--n", "3", "--steps", "40", "--warmup", "10", "--json", str(out)])
     (r,) = json.loads(out.read_text())
     assert r["n_replicas"] == 3 and r["n_flowing"] == 60 and r["path"] == "fused:loop"
+
+
+def test_bench_refuses_bad_sizes(capsys):
+    import pytest
+
+    for args, msg in ((["--n", "-5"], "--n = -5 is invalid: allowed range is --n >= 1"),
+                      (["--steps", "0"], "allowed --steps >= 1")):
+        with pytest.raises(SystemExit) as exc:
+            bench.main(["--scene", "long_slope", *args])
+        assert exc.value.code == 2 and msg in capsys.readouterr().err

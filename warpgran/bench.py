@@ -215,6 +215,10 @@ def main(argv=None) -> int:
     p.add_argument("--ed-kn", type=float, nargs="+", default=[1.6e6, 1e8], help="DEM stiffnesses to compare with")
     p.add_argument("--ed-t", type=float, default=200.0, help="simulated time of the event-driven run")
     a = p.parse_args(argv)
+    if a.n is not None and a.n < 1:
+        p.error(f"--n = {a.n} is invalid: allowed range is --n >= 1")
+    if a.steps < 1 or a.warmup < 0:
+        p.error(f"--steps = {a.steps}, --warmup = {a.warmup} are invalid: allowed --steps >= 1, --warmup >= 0")
 
     rows = []
     for name in a.scene:
