@@ -14,6 +14,9 @@
 #                graph path against the grid kernel at 4 block sizes, phase_batch loop vs grid, the
 #                other GPU checks; then, with MODE2=cluster1, the clustering run on the fastest
 #                grid block (CLPATH is set from the benchmark)
+#   MODE=ab      this tree's kernels against older copies' (AB_TREES="ab_old .": untracked
+#                directories, each with its warpgran/), the small scenes and dense_pack, twice,
+#                the GPU checks between
 #   MODE=bench   the GPU checks (all PASS or it stops), the three small scenes on the automatic
 #                paths and beside the graph path; MODE2=onset then runs eight more long-slope
 #                seeds (20-27) to t = 3000 on the grid kernel for the rest of the call (or
@@ -71,6 +74,29 @@ if [ "$MODE" = bench ]; then
   $B --scene long_slope collisional phase_batch --json $S/bench_auto.json 2>&1 | grep "^#"  # grid / loop / loop
   $B --scene long_slope collisional --path graph --json $S/bench_graph.json 2>&1 | grep "^#"
   echo "bench: $SECONDS s"
+  MODE=${MODE2:-none}
+fi
+if [ "$MODE" = ab ]; then
+  # session 7: the kernels of older copies (AB_TREES: untracked directories, each holding its
+  # warpgran/) against this tree's (.), side by side in one call, twice; the GPU checks of
+  # this tree between
+  AB_TREES=${AB_TREES:-ab_old .}
+  B="python -m warpgran.bench --device cuda --block 1000"
+  ab_bench() {  # ab_bench TREE TAG
+    ( cd $1 && export PYTHONPATH=$PWD:$PYTHONPATH && \
+      $B --steps 20000 --warmup 2000 --scene long_slope collisional phase_batch --json $S/ab_$2.json 2>&1 | grep "^#" && \
+      python -m warpgran.bench --device cuda --steps 2000 --warmup 200 --scene dense_pack --json $S/ab_dense_$2.json 2>&1 | grep "^#" )
+  }
+  for t in $AB_TREES; do echo "== $t"; ab_bench $t $(basename $(cd $t && pwd))_1; echo "$t: $SECONDS s"; done
+  if [ "${AB_CHECK:-1}" = 1 ]; then
+    python scripts/gpu_check.py 2>&1 | tee $S/check.txt | grep -c PASS
+    grep FAIL $S/check.txt
+    echo "checks: $SECONDS s"
+  fi
+  if [ $SECONDS -lt 380 ]; then
+    for t in $AB_TREES; do echo "== $t"; ab_bench $t $(basename $(cd $t && pwd))_2; echo "$t: $SECONDS s"; done
+  fi
+  echo "ab: $SECONDS s"
   MODE=${MODE2:-none}
 fi
 if [ "$MODE" = full ]; then

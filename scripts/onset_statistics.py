@@ -105,18 +105,32 @@ def main(argv=None):
         import matplotlib.pyplot as plt
 
         fig, ax = plt.subplots(1, 2, figsize=(10, 3.8), sharey=True)
+        all_sizes = sorted({(r["N"], r["L"]) for r in rows})
+        labelled = set()
         for r in rows:
-            ax[0].plot(r["t"], r["a"], lw=0.8)
+            kw = {}
+            if len(all_sizes) > 1:  # one colour per system size, else one per run
+                size = (r["N"], r["L"])
+                kw["color"] = f"C{all_sizes.index(size) % 10}"
+                if size not in labelled:
+                    kw["label"] = f"N = {size[0]}, L = {size[1]:g}"
+                    labelled.add(size)
+            ax[0].plot(r["t"], r["a"], lw=0.8, **kw)
             if r["wait"] is not None:
-                ax[1].plot(r["t"] - r["wait"], r["a"], lw=0.8)
+                ax[1].plot(r["t"] - r["wait"], r["a"], lw=0.8, color=kw.get("color"))
+        if len(all_sizes) > 1:
+            ax[0].legend(fontsize=8, loc="upper left")
         for x_ in ax:
             x_.axhline(WAIT, color="k", lw=0.5, ls=":")
             x_.axhline(ONSET, color="k", lw=0.5, ls="--")
             x_.set_ylim(0, 0.8)
         ax[0].set_xlabel("t")
         ax[0].set_ylabel(f"A(t), smoothed over {SMOOTH}")
-        sizes = ", ".join(f"N = {n}, L = {l:g}" for n, l in sorted({(r["N"], r["L"]) for r in rows}))
-        ax[0].set_title(f"{len(rows)} long-slope runs ({sizes}, sin theta = 0.45)", fontsize=9)
+        if len(all_sizes) > 1:
+            ax[0].set_title(f"{len(rows)} long-slope runs, sin theta = 0.45", fontsize=9)
+        else:
+            ax[0].set_title(f"{len(rows)} long-slope runs (N = {all_sizes[0][0]}, L = {all_sizes[0][1]:g}, "
+                            "sin theta = 0.45)", fontsize=9)
         ax[1].set_xlabel(f"t - t(A first > {WAIT})")
         ax[1].set_xlim(-800, 1200)
         ax[1].set_title("shifted to the end of the wait", fontsize=9)

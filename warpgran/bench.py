@@ -14,7 +14,8 @@ Scenes (issue 4):
   dense_pack   a polydisperse dense gas of 1e6 disks (GPU scale; --n to shrink it)
 
 Every scene starts from its initial condition, runs ``--warmup`` steps untimed (compile, graph
-capture, the first rebuilds) and then ``--steps`` timed steps. ``particle_steps_per_s`` counts
+capture, the first rebuilds; rounded up to whole ``--block``s plus the timed run's remainder,
+so that the timed steps only replay captured graphs) and then ``--steps`` timed steps. ``particle_steps_per_s`` counts
 flowing disks only (floor disks are not particles here; LAMMPS' floor atoms are not counted
 either). With ``--lammps`` the same scene, from the same arrays, runs in LAMMPS
 (``apt-get install -y lammps``) in the same process and the ratio is printed.
@@ -91,6 +92,11 @@ def run_warpgran(name, device, precision, integrator, steps, warmup, n=None, see
                      fused_block=fused_block)
     setup_s = time.perf_counter() - t0
     t0 = time.perf_counter()
+    if warmup > 0:
+        # whole blocks and the timed run's remainder: every graph the timed run replays was
+        # captured here (a 1000-step graph of the dense pack took as long to capture as its
+        # 2000 steps to run: session 7, timed by mistake)
+        warmup = -(-warmup // sim.block) * sim.block + steps % sim.block
     sim.run(warmup)
     wp.synchronize_device(sim.device)
     warm_s = time.perf_counter() - t0
@@ -118,6 +124,7 @@ def run_warpgran(name, device, precision, integrator, steps, warmup, n=None, see
         "steps_per_s": steps / wall,
         "particle_steps_per_s": steps * n_flow / wall,
         "setup_s": setup_s,
+        "warmup_steps": int(warmup),
         "warmup_s": warm_s,
         "rebuilds_per_1000_steps": 1000.0 * (sim.n_builds - builds0) / steps,
         "mean_energy": float(np.mean(sim.mean_energy())),
