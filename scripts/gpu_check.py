@@ -91,7 +91,7 @@ def grid_checks(dev, report) -> bool:
         worst, counts = _same(*runs)
         ok = worst == 0.0 and counts
         good &= ok
-        report(f"grid = loop, 4 replicas across 3 blocks of 32, thin skin ({integ})", ok,
+        report(f"grid = loop, 4 replicas across 3 blocks of 32, thin skin ({integ}, {runs[1].grid_barrier} barrier)", ok,
                f"max diff {worst:.2e}, counters equal {counts}, builds {runs[0].n_builds}")
     sc = S.slope(1000, 0.45, floor="bumpy", n_s=1000, seed=0)
     ref = Simulation(sc, mat, integrator="gear3", dt=1e-4, device=dev, path="fused", fused="loop", block=1000)
@@ -103,7 +103,7 @@ def grid_checks(dev, report) -> bool:
         worst, counts = _same(ref, s_)
         ok = worst == 0.0 and counts
         good &= ok
-        report(f"grid = loop, long slope N = 1000 (gear3, block {blk}, {s_.n_blocks} blocks)", ok,
+        report(f"grid = loop, long slope N = 1000 (gear3, block {blk}, {s_.n_blocks} blocks, {s_.grid_barrier} barrier)", ok,
                f"max diff {worst:.2e}, counters equal {counts}, E(t=2) = {s_.mean_energy()[0]:.4f} (CPU graph: 1.1642)")
     good &= _frozen_check(dev, report, "grid", 32, "3 replicas across 2 blocks")
     return good

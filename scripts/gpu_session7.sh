@@ -89,11 +89,11 @@ if [ "$MODE" = ab ]; then
   }
   for t in $AB_TREES; do echo "== $t"; ab_bench $t $(basename $(cd $t && pwd))_1; echo "$t: $SECONDS s"; done
   if [ "${AB_CHECK:-1}" = 1 ]; then
-    python scripts/gpu_check.py 2>&1 | tee $S/check.txt | grep -c PASS
+    python scripts/gpu_check.py ${AB_CHECK_ARGS:-} 2>&1 | tee $S/check.txt | grep -c PASS
     grep FAIL $S/check.txt
     echo "checks: $SECONDS s"
   fi
-  if [ $SECONDS -lt 380 ]; then
+  if [ "${AB_ROUNDS:-2}" -ge 2 ] && [ $SECONDS -lt 380 ]; then
     for t in $AB_TREES; do echo "== $t"; ab_bench $t $(basename $(cd $t && pwd))_2; echo "$t: $SECONDS s"; done
   fi
   echo "ab: $SECONDS s"

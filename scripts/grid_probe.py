@@ -2,9 +2,11 @@
 
     python scripts/grid_probe.py [--barriers 20000] [--steps 10000]
 
-1. The barrier alone (each of ``kernels.GRID_BARRIERS`` in a loop, no work): microseconds per
-   barrier at 1 ... 128 thread blocks of 32 and 128 threads; then each variant against the loop
-   kernel bit for bit (long slope, 1000 disks on 32 and 8 blocks).
+1. The barrier alone (each of ``kernels.GRID_BARRIERS`` in a loop, no work, and the cluster
+   barrier on sm_90+ for 1 ... 8 blocks): microseconds per barrier at 1 ... 128 thread blocks of
+   32 and 128 threads; then each variant (fence, acqrel, hint, cluster) against the loop
+   kernel bit for bit (long slope, 1000 disks on 32 and 8 blocks; cluster only where the
+   launch has at most 8 blocks, else it runs acqrel).
 2. The long slope (Table 6.1, sin theta = 0.45, bumpy floor, N disks on L = 1.002 N, Gear3) at
    N = 1000 ... 16000, graph path against the grid kernel (default block; each barrier
    variant up to N = 4000, the default one above), one process,
@@ -41,8 +43,19 @@ def barrier_kernel(threads, variant):
     return barriers
 
 
+def cluster_kernel(threads, nblk):
+    @wp.kernel(module=f"grid_probe_c{threads}_{nblk}", enable_backward=False, launch_bounds=threads, cluster_dim=nblk)
+    def barriers(n: int, bar: wp.array(dtype=wp.int64), nblk: int, errors: wp.array(dtype=wp.int32)):
+        for s in range(n):
+            K.cluster_sync()
+        if wp.tid() == 0:
+            bar[0] = wp.int64(n)
+
+    return barriers
+
+
 def time_barriers(dev, threads, nblk, n, variant="fence"):
-    k = barrier_kernel(threads, variant)
+    k = cluster_kernel(threads, nblk) if variant == "cluster" else barrier_kernel(threads, variant)
     bar = wp.zeros(1, dtype=wp.int64, device=dev)
     err = wp.zeros(2 * K.N_ERRORS, dtype=wp.int32, device=dev)
     wp.launch(k, nblk * threads, inputs=[100, bar, nblk, err], block_dim=threads, device=dev)
@@ -51,8 +64,22 @@ def time_barriers(dev, threads, nblk, n, variant="fence"):
     wp.launch(k, nblk * threads, inputs=[n, bar, nblk, err], block_dim=threads, device=dev)
     wp.synchronize_device(dev)
     wall = time.perf_counter() - t
-    ok = int(bar.numpy()[0]) == (n + 100) * nblk and not err.numpy().any()
+    want = n if variant == "cluster" else (n + 100) * nblk
+    ok = int(bar.numpy()[0]) == want and not err.numpy().any()
     return 1e6 * wall / n, ok
+
+
+#: the grid barriers a Simulation can take: GRID_BARRIER's three, and "cluster" (GRID_CLUSTER,
+#: where the launch fits one thread-block cluster; else it runs acqrel)
+SIM_BARRIERS = ("fence", "acqrel", "hint", "cluster")
+BARRIER_NOW = Simulation.GRID_BARRIER
+
+
+def set_barrier(variant):
+    global BARRIER_NOW
+    BARRIER_NOW = variant
+    Simulation.GRID_CLUSTER = variant == "cluster"
+    Simulation.GRID_BARRIER = "acqrel" if variant == "cluster" else variant
 
 
 def rate(dev, sc, steps, warm, **kw):
@@ -77,12 +104,14 @@ def main():
     ap.add_argument("--check-steps", type=int, default=20000, help="steps of the grid = loop checks")
     a = ap.parse_args()
     dev = wp.get_device(a.device)
-    default = Simulation.GRID_BARRIER
+    default = "cluster" if Simulation.GRID_CLUSTER else Simulation.GRID_BARRIER
     print(f"# device {dev} ({describe(dev)}), {getattr(dev, 'sm_count', '?')} SMs", flush=True)
-    for variant in K.GRID_BARRIERS:
+    for variant in (*K.GRID_BARRIERS, "cluster"):
         for threads in (32, 128):
             for nblk in (1, 2, 4, 8, 16, 32, 64, 128):
                 if dev.is_cuda and nblk > dev.sm_count:
+                    continue
+                if variant == "cluster" and (nblk > K.GRID_CLUSTER_MAX or not dev.is_cuda or dev.arch < 90):
                     continue
                 us, ok = time_barriers(dev, threads, nblk, a.barriers if dev.is_cuda else 1, variant)
                 print(f"barrier {variant}: {threads:>4} threads x {nblk:>3} blocks: {us:8.3f} us per barrier "
@@ -94,8 +123,8 @@ def main():
                      block=1000)
     ref.run(a.check_steps)
     x_ref = ref.state()["x"]
-    for variant in K.GRID_BARRIERS:
-        Simulation.GRID_BARRIER = variant
+    for variant in SIM_BARRIERS:
+        set_barrier(variant)
         for blk in (32, 128):
             s_ = Simulation(sc, M.TABLE_6_1, integrator="gear3", dt=1e-4, device=a.device, path="fused", fused="grid",
                             fused_block=blk, block=1000)
@@ -103,7 +132,7 @@ def main():
             d = float(np.abs(s_.state()["x"] - x_ref).max())
             print(f"{'PASS' if d == 0.0 else 'FAIL'} grid ({variant}, block {blk}) = loop, long slope, {a.check_steps} "
                   f"steps: max |dx| {d:.2e}", flush=True)
-    Simulation.GRID_BARRIER = default
+    set_barrier(default)
     print(f"{'scene':<24} {'path':<34} {'steps/s':>10} {'p-steps/s':>10} {'rebuilds/1000':>13}", flush=True)
     cases = [(f"long slope N = {n}", lambda n=n: S.slope(n, 0.45, floor="bumpy", n_s=n, seed=1), n) for n in a.n]
     cases.append(("8 x long slope 1000", lambda: S.Scene.stack([S.slope(1000, 0.45, floor="bumpy", n_s=1000, seed=s)
@@ -111,15 +140,15 @@ def main():
     side = (1000 * np.pi * 0.25 / 0.02) ** 0.5
     cases.append(("dilute gas N = 1000", lambda: S.gas(1000, side, side, speed=0.5, seed=1), 1000))
     for name, make, n in cases:
-        for kw in (dict(path="graph"), *(dict(path="fused", fused="grid", barrier=v) for v in K.GRID_BARRIERS)):
+        for kw in (dict(path="graph"), *(dict(path="fused", fused="grid", barrier=v) for v in SIM_BARRIERS)):
             if "barrier" in kw:
                 if n > 4000 and kw["barrier"] != default:
                     continue
-                Simulation.GRID_BARRIER = kw.pop("barrier")
+                set_barrier(kw.pop("barrier"))
             try:
                 sps, rb, label = rate(a.device, make(), a.steps, 2000, **kw)
                 if kw.get("fused") == "grid":
-                    label += f" {Simulation.GRID_BARRIER}"
+                    label += f" {BARRIER_NOW}"
             except Exception as exc:  # noqa: BLE001 - report and go on
                 print(f"{name:<24} {kw}: failed: {exc}", flush=True)
                 continue

@@ -26,6 +26,11 @@ MODULES = {
                                                                grid=True, barrier="fence").steps.module,
     "grid acqrel f64 gear3 block 128": lambda: K.get_fused_lanes("float64", True, "bumpy", "literal", "gear3", 128,
                                                                 grid=True, barrier="acqrel").steps.module,
+    "grid hint f64 gear3 block 128": lambda: K.get_fused_lanes("float64", True, "bumpy", "literal", "gear3", 128,
+                                                              grid=True, barrier="hint").steps.module,
+    "grid cluster of 8 f64 gear3 block 128": lambda: K.get_fused_lanes("float64", True, "bumpy", "literal", "gear3",
+                                                                      128, grid=True, barrier="cluster",
+                                                                      cluster=8).steps.module,
     "grid f32 verlet block 32": lambda: K.get_fused_lanes("float32", True, "bumpy", "cundall", "verlet", 32,
                                                           grid=True).steps.module,
 }

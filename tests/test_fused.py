@@ -340,21 +340,38 @@ def test_grid_kernel_equals_loop_kernel_with_replicas_across_blocks(table61, int
     _assert_same(loop, grid)
 
 
-def test_grid_kernel_one_long_system(table61):
+@pytest.mark.parametrize("barrier", ["acqrel", "hint"])
+def test_grid_kernel_one_long_system(table61, barrier, monkeypatch):
     """One 200-disk slope on seven blocks (the shape of the long slope on a GPU), through a
     checkpoint (Simulation.checkpoint / restore): a grid run continued on the loop kernel
-    equals the loop kernel's run bit for bit."""
+    equals the loop kernel's run bit for bit. With the "hint" barrier too (on the CPU its hint
+    is always 1: this runs its kernel's request plumbing and nested flag test)."""
+    monkeypatch.setattr(Simulation, "GRID_BARRIER", barrier)
     sc = S.slope(200, 0.45, floor="bumpy", n_s=200, seed=2)
     kw = dict(integrator="gear3", dt=1e-4, path="fused", skin=0.1)
     ref = Simulation(sc, table61, fused="loop", **kw)
     ref.run(3000)
     grid = Simulation(sc, table61, fused="grid", fused_block=32, **kw)
+    assert grid.grid_barrier == barrier
     grid.run(1500)
     assert grid.n_blocks == 7
     rest = Simulation(sc, table61, fused="loop", **kw)
     rest.restore(grid.checkpoint())
     rest.run(1500)
     _assert_same(ref, rest)
+
+
+def test_grid_barrier_choice_is_checked(table61, monkeypatch):
+    """The cluster barrier is asked for through GRID_CLUSTER (it needs the launch to be one
+    cluster), never as GRID_BARRIER; get_fused_lanes refuses a cluster CUDA cannot launch."""
+    from warpgran import kernels as K
+
+    sc = S.slope(20, 0.45, floor="bumpy", n_s=20, seed=0)
+    monkeypatch.setattr(Simulation, "GRID_BARRIER", "cluster")
+    with pytest.raises(ParameterError, match="GRID_BARRIER = 'cluster' is invalid"):
+        Simulation(sc, table61, path="fused", fused="grid")
+    with pytest.raises(ValueError, match="cluster = 9"):
+        K.get_fused_lanes("float64", True, "bumpy", "literal", "gear3", 128, grid=True, barrier="cluster", cluster=9)
 
 
 def test_lane_kernel_parameters(table61):

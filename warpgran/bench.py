@@ -114,6 +114,7 @@ def run_warpgran(name, device, precision, integrator, steps, warmup, n=None, see
         "integrator": integrator,
         "path": sim.path + (f":{sim.fused_kernel}" if sim.fused_kernel else ""),
         "fused_block": getattr(sim, "fused_block", None) if sim.fused_kernel in ("lane", "grid") else None,
+        "grid_barrier": getattr(sim, "grid_barrier", None),
         "tangential": sim.tangential,
         "mu": float(mat.mu),
         "block": sim.block,
@@ -238,6 +239,7 @@ def main(argv=None) -> int:
                              fused_block=fb)
             rows.append(r)
             blk = f", block {r['fused_block']}" if r.get("fused_block") else ""
+            blk += f", {r['grid_barrier']} barrier" if r.get("grid_barrier") else ""
             print(f"# {name}: {r['particle_steps_per_s']:.3g} particle-steps/s, {r['steps_per_s']:.3g} steps/s on "
                   f"{r['device']} ({r['path']} path{blk}, {r['rebuilds_per_1000_steps']:.3g} rebuilds per 1000 steps)",
                   flush=True)

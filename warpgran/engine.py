@@ -243,11 +243,17 @@ class Simulation:
     #: on CUDA, the automatic choice runs a system too large for the loop kernel (FUSED_MAX_N)
     #: on the grid kernel up to this many disks in all, else on the graph path
     GRID_MAX_N = 16384
-    #: the grid barrier's implementation (kernels.GRID_BARRIERS): "acqrel" (PTX release/acquire
-    #: operations: 1.02 us a barrier on an H100, long slope 1.70e5 steps/s) or "fence"
-    #: (__threadfence, the cooperative-groups pattern: 1.34 us, 1.60e5); both equal the loop
-    #: kernel bit for bit on the H100 (scripts/grid_probe.py, scripts/gpu_check.py)
+    #: the grid barrier's implementation: "acqrel" (PTX release/acquire operations: 1.02 us a
+    #: barrier on an H100, long slope 1.70e5 steps/s in session 6), "fence" (__threadfence,
+    #: the cooperative-groups pattern: 1.34 us, 1.60e5) or "hint" (session 7: "acqrel" whose
+    #: counter also carries the lanes' rebuild requests, so that a step without one skips
+    #: reading the rebuild flag; bit for bit = loop on the H100, its speed not yet measured
+    #: alone); each equals the loop kernel bit for bit on the H100 (scripts/gpu_check.py)
     GRID_BARRIER = "acqrel"
+    #: True: a grid launch of at most kernels.GRID_CLUSTER_MAX blocks on sm_90+ runs as one
+    #: thread-block cluster synchronised by the cluster's hardware barrier (kernels.cluster_sync)
+    #: instead of GRID_BARRIER. Session 7: compiles for sm_90, not yet run on a GPU, so off
+    GRID_CLUSTER = False
 
     def _choose_path(self, path: str, fused: str = "auto", fused_block: int | None = None) -> str:
         if path not in self.PATHS:
@@ -313,15 +319,24 @@ class Simulation:
                             f"replica ({n_max} disks) to {self.LANE_MAX_BLOCK}"
                         )
                     self._pack_blocks(counts, int(fused_block))
-                # the grid barrier's arrival counter (monotonic; a multiple of n_blocks between launches)
+                # the grid barrier's arrival counter (0 between launches: lane_finish resets it)
                 self.grid_bar = wp.zeros(1, dtype=wp.int64, device=self.device)
                 n = self.n
                 self.pub_x = wp.zeros(2 * n, dtype=self.k.vec2, device=self.device)
                 self.pub_v = wp.zeros(2 * n, dtype=self.k.vec2, device=self.device)
                 self.pub_w = wp.zeros(2 * n, dtype=self.k.real, device=self.device)
+                barrier, cluster = self.GRID_BARRIER, 1
+                if barrier not in ("fence", "acqrel", "hint"):
+                    raise ParameterError(f"GRID_BARRIER = {barrier!r} is invalid: allowed 'acqrel', 'fence', 'hint' "
+                                         "(the cluster barrier is GRID_CLUSTER = True)")
+                if (fused == "grid" and self.GRID_CLUSTER and self.device.is_cuda and self.device.arch >= 90
+                        and self.n_blocks <= K.GRID_CLUSTER_MAX):
+                    # the launch fits one thread-block cluster: its hardware barrier is the grid's
+                    barrier, cluster = "cluster", self.n_blocks
+                self.grid_barrier = barrier if fused == "grid" else None
                 self.kl = K.get_fused_lanes(self.precision, self.tangential, self.scene.floor.kind, self.sliding,
                                             self.integrator, int(fused_block), grid=fused == "grid",
-                                            barrier=self.GRID_BARRIER)
+                                            barrier=barrier, cluster=cluster)
             else:
                 self.fused_lanes = int(min(self.FUSED_MAX_B, 32 * math.ceil(n_max / 32))) if self.device.is_cuda else 1
                 # native loops on the CPU (vectorised; the same bits: tests/test_fused.py)
@@ -575,8 +590,8 @@ class Simulation:
                 self.obs_fl_begun, self.obs_energy, self.errors, self.grid_bar, self.n_blocks,
             ],
         )
-        wp.launch(self.kl.finish, 1, inputs=[count, self.step_counter, self.rebuild_flag], block_dim=self.fused_block,
-                  device=self.device)
+        wp.launch(self.kl.finish, 1, inputs=[count, self.step_counter, self.rebuild_flag, self.grid_bar],
+                  block_dim=self.fused_block, device=self.device)
 
     def _launch_steps(self, count: int):
         """Launch ``count`` steps. Between two force evaluations, the Gear corrector of one step

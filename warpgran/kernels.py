@@ -112,6 +112,28 @@ def ld_i64(arr: wp.array(dtype=wp.int64), i: int) -> wp.int64: ...
 def st_i64(arr: wp.array(dtype=wp.int64), i: int, value: wp.int64): ...
 
 
+# prefetch.global.L1: start a line on its way into the SM's L1 without waiting for it (the
+# grid kernel, whose barrier's acquire empties L1, asks for the lane's own list and contact slots
+# this way at the top of each step); nothing on the CPU. A hint: no value, no ordering.
+_PREFETCH = """
+#if defined(__CUDA_ARCH__)
+asm volatile("prefetch.global.L1 [%0];" :: "l"(arr.data + i));
+#endif
+"""
+
+
+@wp.func_native(_PREFETCH)
+def prefetch_i32(arr: wp.array(dtype=wp.int32), i: int): ...
+
+
+@wp.func_native(_PREFETCH)
+def prefetch_f64(arr: wp.array(dtype=wp.float64), i: int): ...
+
+
+@wp.func_native(_PREFETCH)
+def prefetch_f32(arr: wp.array(dtype=wp.float32), i: int): ...
+
+
 _ACCESS = {name: (globals()["ld_" + name], globals()["st_" + name]) for name in ("vec2d", "vec2f", "f64", "f32", "i32", "i64")}
 
 
@@ -537,23 +559,25 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str, nbr_
         w: wp.array(dtype=real),
         base: int,
         nbr: wp.array(dtype=wp.int32),
-        nbr_count: wp.array(dtype=wp.int32),
+        cnt: int,
         max_nbr: int,
         c_partner: wp.array(dtype=wp.int32),
         c_ut: wp.array(dtype=real),
-        c_count: wp.array(dtype=wp.int32),
+        n_old: int,
         errors: wp.array(dtype=wp.int32),
     ):
         """Sum the contact forces and torques on disk i (eqs. 3.1-3.7), given its own state
         (xi, vi, wi) and reading the partners' at ``base + j``, and carry u_t from the slots of
-        buffer ``par`` (the step's parity) into the other. Returns (F_i, tau_i, new slot count,
+        buffer ``par`` (the step's parity) into the other. ``cnt`` is the length of i's Verlet
+        list (nbr_count[i]) and ``n_old`` its slot count in buffer ``par`` (c_count): the caller
+        passes them, so that the lane kernels keep both in registers across steps (each is the
+        lane's own, known at the end of the step before). Returns (F_i, tau_i, new slot count,
         disk contacts, floor contacts, disk contacts begun, floor contacts begun). The one body
         of every force evaluation (per-disk kernel, both fused kernels): they do the same
         arithmetic in the same order."""
         n_all = radius.shape[0]
         old = (par * n_all + i) * K
         new = ((1 - par) * n_all + i) * K
-        n_old = ld_i(c_count, par * n_all + i)
         fi = vec2(ZERO, ZERO)
         ti = real(0.0)
         n_new = int(0)
@@ -561,7 +585,6 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str, nbr_
         n_fl = int(0)
         began_pp = int(0)
         began_fl = int(0)
-        cnt = ld_i(nbr_count, i)
         row = i * max_nbr
         row_last = row + max_nbr - 1
         plain = on_cpu()  # (a compile-time constant: the other branch is dropped)
@@ -731,7 +754,8 @@ def get_kernels(precision: str, tangential: bool, floor: str, sliding: str, nbr_
         fi, ti, n_new, n_pp, n_fl, began_pp, began_fl = contact_sum(
             i, par, ld_v(x, i), ld_v(v, i), ld_r(w, i), ld_r(radius, i), ld_r(mass, i), ld_r(rep_kn, rep), ld_r(rep_etan, rep), ld_r(rep_kt, rep), ld_r(rep_etat, rep),
             ld_r(rep_mu, rep), radius, mass, L, Ly, floor_n, floor_spacing, floor_radius, floor_mass, dt, lead, K,
-            x, v, w, 0, nbr, nbr_count, max_nbr, c_partner, c_ut, c_count, errors,
+            x, v, w, 0, nbr, ld_i(nbr_count, i), max_nbr, c_partner, c_ut, ld_i(c_count, par * x.shape[0] + i),
+            errors,
         )
         n_all = x.shape[0]
         st_v(f, i, fi)
@@ -1385,8 +1409,101 @@ def grid_sync_acqrel(bar: wp.array(dtype=wp.int64), nblocks: int, max_polls: int
     ...
 
 
-#: the grid kernel's barrier implementations (Simulation.GRID_BARRIER picks one)
+@wp.func_native(
+    """
+#if defined(__CUDA_ARCH__)
+// grid_sync_acqrel's protocol on a counter whose low 40 bits count arrivals and whose high 24
+// bits count arrivals of blocks with a rebuild request (any lane's req != 0) this step
+__shared__ int s_hint;
+__shared__ unsigned long long s_prev;
+int any = __syncthreads_or(req);
+if (threadIdx.x == 0) {
+    unsigned long long* c = (unsigned long long*)bar.data;
+    const unsigned long long LOW = (1ull << 40) - 1ull;
+    unsigned long long nb = (unsigned long long)nblocks;
+    unsigned long long add = any ? 1ull + (1ull << 40) : 1ull, old, now;
+#if __CUDA_ARCH__ >= 700
+    asm volatile("atom.acq_rel.gpu.global.add.u64 %0, [%1], %2;" : "=l"(old) : "l"(c), "l"(add) : "memory");
+#else
+    __threadfence();
+    old = atomicAdd(c, add);
+#endif
+    unsigned long long target = ((old & LOW) / nb + 1ull) * nb;
+    int hint = 1;
+    long long polls = 0;
+    do {
+#if __CUDA_ARCH__ >= 700
+        asm volatile("ld.acquire.gpu.global.u64 %0, [%1];" : "=l"(now) : "l"(c) : "memory");
+#else
+        now = *((volatile unsigned long long*)c);
+#endif
+        if ((now & LOW) >= target) {
+            // every arrival of this step lies after this block's previous arrival (s_prev) and
+            // is counted in now: no new request bits between the two, no request this step
+            // (bits of the neighbouring steps can only make the hint a false alarm)
+            if (first == 0) hint = (((now >> 40) - (s_prev >> 40)) & 0xffffffull) != 0ull;
+            break;
+        }
+        ++polls;
+        if ((polls & 1023) == 0 && *((volatile int*)(errors.data + @ERR@)) != 0) break;  // (see grid_sync)
+        if (polls > (long long)max_polls) {
+            atomicAdd(errors.data + @ERR@, 1);
+            errors.data[@NERR@ + @ERR@] = (int)blockIdx.x;
+            break;
+        }
+    } while (true);
+#if __CUDA_ARCH__ < 700
+    __threadfence();
+#endif
+    s_prev = old;
+    s_hint = hint;
+}
+__syncthreads();
+return s_hint;
+#else
+return 1;
+#endif
+""".replace("@ERR@", str(ERR_BARRIER)).replace("@NERR@", str(N_ERRORS))
+)
+def grid_sync_hint(bar: wp.array(dtype=wp.int64), nblocks: int, max_polls: int, errors: wp.array(dtype=wp.int32),
+                   req: int, first: int) -> int:
+    """:func:`grid_sync_acqrel` that also tells whether any lane of the launch passed
+    ``req != 0`` to this barrier: 0 only if none did (1 may be a false alarm; always 1 at the
+    ``first`` barrier of a launch, after a timeout, and on the CPU). The grid kernel passes its
+    lanes' rebuild requests, so that a step without one starts on its forces without first
+    reading the replica's rebuild flag (a load from L2 that the rest of the step waited for).
+    The counter's low 40 bits count arrivals, its high 24 bits the arrivals of blocks with a
+    request; the engine resets it after every launch (lane_finish)."""
+    ...
+
+
+@wp.func_native(
+    """
+#if defined(__CUDA_ARCH__) && (__CUDA_ARCH__ >= 900)
+asm volatile("barrier.cluster.arrive.release.aligned;" ::: "memory");
+asm volatile("barrier.cluster.wait.acquire.aligned;" ::: "memory");
+#elif defined(__CUDA_ARCH__)
+__syncthreads();  // (no clusters before sm_90: the engine does not pick this barrier there)
+#endif
+"""
+)
+def cluster_sync():
+    """The hardware barrier of a thread-block cluster (sm_90+, PTX ``barrier.cluster`` with
+    release/acquire semantics): every thread of every block of the cluster. A grid kernel whose
+    launch is one cluster (``cluster_dim`` = its block count, at most
+    :data:`GRID_CLUSTER_MAX`) uses it as its grid barrier, in place of the counter in global
+    memory. Nothing on the CPU."""
+    ...
+
+
+#: the most blocks of a one-cluster grid launch (8: CUDA's portable cluster size)
+GRID_CLUSTER_MAX = 8
+
+#: the grid kernel's barrier implementations (Simulation.GRID_BARRIER picks one); "hint" is
+#: grid_sync_hint, the acquire/release barrier that also carries the rebuild requests;
+#: "cluster" is cluster_sync, for launches of one thread-block cluster
 GRID_BARRIERS = {"fence": grid_sync, "acqrel": grid_sync_acqrel}
+GRID_BARRIER_KINDS = ("fence", "acqrel", "hint", "cluster")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -1715,7 +1832,7 @@ class LaneSet:
 
 @functools.cache
 def get_fused_lanes(precision: str, tangential: bool, floor: str, sliding: str, integrator: str,
-                    block: int, grid: bool = False, barrier: str = "acqrel") -> LaneSet:
+                    block: int, grid: bool = False, barrier: str = "acqrel", cluster: int = 1) -> LaneSet:
     """The lane-per-disk fused kernels of one physics configuration, integrator and thread-block
     size (``launch_bounds`` = block, so the compiler keeps each lane's registers within it).
 
@@ -1726,7 +1843,9 @@ def get_fused_lanes(precision: str, tangential: bool, floor: str, sliding: str, 
     a replica may span many blocks: one large system (the long slope's 1000 disks) runs on
     several SMs in one launch per block of steps, instead of the graph path's ~8 kernels per
     step. Blocks then hold consecutive disks, whatever their replicas. ``barrier`` names its
-    implementation in :data:`GRID_BARRIERS`."""
+    implementation (:data:`GRID_BARRIER_KINDS`); ``barrier="cluster"`` makes the launch one
+    thread-block cluster of ``cluster`` blocks (its block count) synchronised by the cluster's
+    hardware barrier, :func:`cluster_sync`."""
     if block < 1 or block > 1024:
         raise ValueError(f"block = {block}: allowed 1 ... 1024")
     ks = get_kernels(precision, tangential, floor, sliding)
@@ -1737,6 +1856,8 @@ def get_fused_lanes(precision: str, tangential: bool, floor: str, sliding: str, 
     gear_predicted, gear_corrected, verlet_half_kick = F["gear_predicted"], F["gear_corrected"], F["verlet_half_kick"]
     gear_coefs = F["gear_coefs"]
     ab2_updated = F["ab2_updated"]
+    prefetch_i = prefetch_i32
+    prefetch_r = prefetch_f64 if precision == "float64" else prefetch_f32
     GEAR = integrator == "gear3"
     SPIN = bool(tangential)
     AB2 = integrator == "ab2"
@@ -1744,10 +1865,15 @@ def get_fused_lanes(precision: str, tangential: bool, floor: str, sliding: str, 
     BLOCK = int(block)
     ERR_NBR = ERR_NEIGHBOR_OVERFLOW
     GRID = bool(grid)
-    if barrier not in GRID_BARRIERS:
-        raise ValueError(f"barrier = {barrier!r}: allowed {sorted(GRID_BARRIERS)}")
-    gsync = GRID_BARRIERS[barrier]
-    gtag = f"_grid_{barrier}" if GRID else ""
+    if barrier not in GRID_BARRIER_KINDS:
+        raise ValueError(f"barrier = {barrier!r}: allowed {list(GRID_BARRIER_KINDS)}")
+    HINT = barrier == "hint"
+    CLUSTER = barrier == "cluster"
+    CL = int(cluster)
+    if CLUSTER and not (GRID and 1 <= CL <= GRID_CLUSTER_MAX):
+        raise ValueError(f"cluster = {cluster}: the cluster barrier needs grid = True and 1 ... {GRID_CLUSTER_MAX} blocks")
+    gsync = GRID_BARRIERS.get(barrier, grid_sync_acqrel)
+    gtag = (f"_grid_{barrier}" + (f"{CL}" if CLUSTER else "")) if GRID else ""
     tag = f"{precision}_{'t' if tangential else 'n'}_{floor}_{sliding}_{integrator}_b{BLOCK}{gtag}"
     mod = f"warpgran_lanes_{tag}"
     max_polls = GRID_BARRIER_POLLS
@@ -1759,9 +1885,13 @@ def get_fused_lanes(precision: str, tangential: bool, floor: str, sliding: str, 
     @func
     def request(p: vec2, p_ref: vec2, L: real, Ly: real, half_skin: real,
                 rep_flag: wp.array(dtype=wp.int64), rep: int, due: wp.int64):
+        """Ask for a list rebuild of the replica at step ``due`` if the disk moved more than
+        skin/2 since its list was built; returns 1 if it asked."""
         d = min_image(p - p_ref, L, Ly)
         if wp.dot(d, d) > half_skin * half_skin:
             rep_flag[2 * rep + int(due % wp.int64(2))] = due
+            return 1
+        return 0
 
     @func
     def rebuild_lane(i: int, p: vec2, ri: real, lo: int, hi: int, pub_x: wp.array(dtype=vec2), base: int,
@@ -1769,7 +1899,8 @@ def get_fused_lanes(precision: str, tangential: bool, floor: str, sliding: str, 
                      nbr: wp.array(dtype=wp.int32), nbr_count: wp.array(dtype=wp.int32),
                      errors: wp.array(dtype=wp.int32)):
         """Verlet list of disk i (at p) from its replica's published positions (all pairs, in
-        the order of the loop-fused kernel's native rebuild, native.rebuild_block)."""
+        the order of the loop-fused kernel's native rebuild, native.rebuild_block); returns its
+        length."""
         count = int(0)
         for j in range(lo, hi):
             if j != i:
@@ -1784,6 +1915,7 @@ def get_fused_lanes(precision: str, tangential: bool, floor: str, sliding: str, 
             errors[N_ERRORS + ERR_NBR] = i
             count = max_nbr
         nbr_count[i] = count
+        return count
 
     @kernel
     def lane_prologue(
@@ -1840,7 +1972,7 @@ def get_fused_lanes(precision: str, tangential: bool, floor: str, sliding: str, 
         pub_v[base + i] = v[i]
         pub_w[base + i] = w[i]
 
-    @kernel
+    @(kernel(cluster_dim=CL) if CLUSTER else kernel)
     def lane_steps(
         nsteps: int,
         blk_start: wp.array(dtype=wp.int32),
@@ -1954,6 +2086,12 @@ def get_fused_lanes(precision: str, tangential: bool, floor: str, sliding: str, 
         ti = tau[i]
         builds = wp.int64(0)
         gcoef = gear_coefs(dt)
+        # the lane's own list length and slot count, in registers across steps (only this lane
+        # writes them: the rebuild and the slot store below); the arrays are kept current too
+        cnt = nbr_count[i]
+        n_old = c_count[int(step0 % wp.int64(2)) * n + i]
+        row = i * max_nbr
+        hint = int(1)  # (grid_sync_hint: 0 = no rebuild request anywhere in the last step)
         for s in range(nsteps):
             gstep = step0 + wp.int64(s)
             par = int(gstep % wp.int64(2))
@@ -1961,19 +2099,37 @@ def get_fused_lanes(precision: str, tangential: bool, floor: str, sliding: str, 
             nxt = (1 - par) * n
             last = s == nsteps - 1
             due = gstep + wp.int64(1)
+            req = int(0)
             if run != 0:
-                if rep_flag[2 * rep + par] == gstep or (s == 0 and pending != 0):
-                    rebuild_lane(i, xi, ri, lo, hi, pub_x, base, radius, L, Ly, skin, max_nbr, nbr, nbr_count,
-                                 errors)
+                if wp.static(GRID):
+                    # the grid barrier's acquire emptied the SM's L1: start the lane's own list and
+                    # slots on their way back from L2 while the rebuild flag is read (a hint only)
+                    old = (par * n + i) * K
+                    prefetch_i(nbr, row)
+                    prefetch_i(nbr, row + max_nbr - 1)
+                    prefetch_i(c_partner, old)
+                    prefetch_i(c_partner, old + K - 1)
+                    prefetch_r(c_ut, old)
+                    prefetch_r(c_ut, old + K - 1)
+                rebuild = int(0)
+                if s == 0 and pending != 0:
+                    rebuild = 1
+                if hint != 0:  # (nested: with hint = 0 the flag is not read at all)
+                    if rep_flag[2 * rep + par] == gstep:
+                        rebuild = 1
+                if rebuild != 0:
+                    cnt = rebuild_lane(i, xi, ri, lo, hi, pub_x, base, radius, L, Ly, skin, max_nbr, nbr, nbr_count,
+                                       errors)
                     xref = xi
                     if i == lo:
                         builds = builds + wp.int64(1)
                 fi, ti, n_new, n_pp, n_fl, b_pp, b_fl = contact_sum(
                     i, par, xi, vi, wi, ri, mi, k_n, eta_n, k_t, eta_t, mu, radius, mass, L, Ly, floor_n,
-                    floor_spacing, floor_radius, floor_mass, dt, lead, K, pub_x, pub_v, pub_w, base, nbr, nbr_count,
-                    max_nbr, c_partner, c_ut, c_count, errors,
+                    floor_spacing, floor_radius, floor_mass, dt, lead, K, pub_x, pub_v, pub_w, base, nbr, cnt,
+                    max_nbr, c_partner, c_ut, n_old, errors,
                 )
                 c_count[nxt + i] = n_new
+                n_old = n_new
                 if n_pp > 0:
                     acc_pp = acc_pp + wp.int64(1)
                 if n_fl > 0:
@@ -1999,7 +2155,7 @@ def get_fused_lanes(precision: str, tangential: bool, floor: str, sliding: str, 
                     else:
                         xp, vp, ap, wpr, alp = gear_predicted(xc, vc, ac, bc, wc, alc, btc, gcoef, L, Ly)
                         xi = xp
-                        request(xp, xref, L, Ly, half_skin, rep_flag, rep, due)
+                        req = request(xp, xref, L, Ly, half_skin, rep_flag, rep, due)
                         vi = vp
                         ai = ap
                         if wp.static(SPIN):
@@ -2015,7 +2171,7 @@ def get_fused_lanes(precision: str, tangential: bool, floor: str, sliding: str, 
                 if wp.static(AB2):
                     xn, vn, wn, an, al = ab2_updated(fi, ti, inv_m, inv_i, g, xi, vi, wi, ai, ali, dt, L, Ly)
                     xi = xn
-                    request(xn, xref, L, Ly, half_skin, rep_flag, rep, due)
+                    req = request(xn, xref, L, Ly, half_skin, rep_flag, rep, due)
                     vi = vn
                     if wp.static(SPIN):
                         wi = wn
@@ -2044,12 +2200,20 @@ def get_fused_lanes(precision: str, tangential: bool, floor: str, sliding: str, 
                         if wp.static(SPIN):
                             wi = wh
                         xi = wrap_position(xi + dt * vh, L, Ly)
-                        request(xi, xref, L, Ly, half_skin, rep_flag, rep, due)
+                        req = request(xi, xref, L, Ly, half_skin, rep_flag, rep, due)
                         pub_x[nxt + i] = xi
                         pub_v[nxt + i] = vi
                         pub_w[nxt + i] = wi
             if wp.static(GRID):
-                gsync(bar, n_blk, max_polls, errors)
+                if wp.static(HINT):
+                    first = int(0)
+                    if s == 0:
+                        first = 1
+                    hint = grid_sync_hint(bar, n_blk, max_polls, errors, req, first)
+                elif wp.static(CLUSTER):
+                    cluster_sync()
+                else:
+                    gsync(bar, n_blk, max_polls, errors)
             else:
                 block_sync()
         if run != 0:
@@ -2076,8 +2240,10 @@ def get_fused_lanes(precision: str, tangential: bool, floor: str, sliding: str, 
                 wp.atomic_add(n_builds, 0, builds)
 
     @kernel
-    def lane_finish(nsteps: int, step: wp.array(dtype=wp.int64), global_flag: wp.array(dtype=wp.int32)):
+    def lane_finish(nsteps: int, step: wp.array(dtype=wp.int64), global_flag: wp.array(dtype=wp.int32),
+                    bar: wp.array(dtype=wp.int64)):
         step[0] = step[0] + wp.int64(nsteps)
         global_flag[0] = 0
+        bar[0] = wp.int64(0)  # the grid barrier's counter starts every launch at 0
 
     return LaneSet(prologue=lane_prologue, steps=lane_steps, finish=lane_finish, block=BLOCK, module=mod)
