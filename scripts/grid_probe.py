@@ -72,12 +72,9 @@ def time_barriers(dev, threads, nblk, n, variant="fence"):
 #: the grid barriers a Simulation can take: GRID_BARRIER's three, and "cluster" (GRID_CLUSTER,
 #: where the launch fits one thread-block cluster; else it runs acqrel)
 SIM_BARRIERS = ("fence", "acqrel", "hint", "cluster")
-BARRIER_NOW = Simulation.GRID_BARRIER
 
 
 def set_barrier(variant):
-    global BARRIER_NOW
-    BARRIER_NOW = variant
     Simulation.GRID_CLUSTER = variant == "cluster"
     Simulation.GRID_BARRIER = "acqrel" if variant == "cluster" else variant
 
@@ -91,7 +88,8 @@ def rate(dev, sc, steps, warm, **kw):
     sim.run(steps)
     wp.synchronize_device(sim.device)
     wall = time.perf_counter() - t
-    label = sim.path + (f":{sim.fused_kernel} block {sim.fused_block} x {sim.n_blocks}" if sim.fused_kernel == "grid" else "")
+    label = sim.path + (f":{sim.fused_kernel} block {sim.fused_block} x {sim.n_blocks} {sim.grid_barrier}"
+                        if sim.fused_kernel == "grid" else "")
     return steps / wall, 1000 * (sim.n_builds - b0) / steps, label
 
 
@@ -130,7 +128,7 @@ def main():
                             fused_block=blk, block=1000)
             s_.run(a.check_steps)
             d = float(np.abs(s_.state()["x"] - x_ref).max())
-            print(f"{'PASS' if d == 0.0 else 'FAIL'} grid ({variant}, block {blk}) = loop, long slope, {a.check_steps} "
+            print(f"{'PASS' if d == 0.0 else 'FAIL'} grid ({s_.grid_barrier} barrier, block {blk} x {s_.n_blocks}) = loop, long slope, {a.check_steps} "
                   f"steps: max |dx| {d:.2e}", flush=True)
     set_barrier(default)
     print(f"{'scene':<24} {'path':<34} {'steps/s':>10} {'p-steps/s':>10} {'rebuilds/1000':>13}", flush=True)
@@ -147,8 +145,6 @@ def main():
                 set_barrier(kw.pop("barrier"))
             try:
                 sps, rb, label = rate(a.device, make(), a.steps, 2000, **kw)
-                if kw.get("fused") == "grid":
-                    label += f" {BARRIER_NOW}"
             except Exception as exc:  # noqa: BLE001 - report and go on
                 print(f"{name:<24} {kw}: failed: {exc}", flush=True)
                 continue
