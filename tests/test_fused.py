@@ -361,6 +361,23 @@ def test_grid_kernel_one_long_system(table61, barrier, monkeypatch):
     _assert_same(ref, rest)
 
 
+def test_restoring_a_graph_checkpoint_clears_pending_rebuild_requests(table61):
+    """A graph-path checkpoint carries no per-replica rebuild requests: restoring it into a
+    fused simulation that ran ahead must leave none pending (a stale step number would come due
+    later, and under the grid kernel's "hint" barrier only some blocks would act on it)."""
+    sc = S.slope(200, 0.45, floor="bumpy", n_s=200, seed=2)
+    kw = dict(integrator="gear3", dt=1e-4, skin=0.05)
+    graph = Simulation(sc, table61, path="graph", **kw)
+    graph.run(300)
+    ck = graph.checkpoint()
+    assert "rep_flag" not in ck
+    fused = Simulation(sc, table61, path="fused", fused="grid", fused_block=32, **kw)
+    fused.run(3000)
+    assert (fused.rep_flag.numpy() >= 0).any()  # requests were made (a thin skin)
+    fused.restore(ck)
+    assert (fused.rep_flag.numpy() == -1).all()
+
+
 def test_grid_barrier_choice_is_checked(table61, monkeypatch):
     """The cluster barrier is asked for through GRID_CLUSTER (it needs the launch to be one
     cluster), never as GRID_BARRIER; get_fused_lanes refuses a cluster CUDA cannot launch."""

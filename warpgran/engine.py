@@ -867,6 +867,11 @@ class Simulation:
                 if src.shape[0] != arr.shape[0]:
                     raise ParameterError(f"checkpoint array {name} has {src.shape[0]} entries, expected {arr.shape[0]}")
                 arr.assign(wp.array(src, dtype=arr.dtype, device="cpu"))
+        if hasattr(self, "rep_flag") and "rep_flag" not in data:
+            # a graph-path checkpoint has no per-replica rebuild requests: none is pending (a
+            # stale step number left here from this simulation's own run could come due later,
+            # and with the grid kernel's "hint" barrier only some blocks would act on it)
+            self.rep_flag.fill_(-1)
         self._obs_start = int(data["_obs_start"])
         if str(data.get("_path", self.path)) != self.path:
             # the two paths keep rebuild requests apart: rebuild at the next step (not bit-exact)

@@ -1329,9 +1329,9 @@ GRID_BARRIER_POLLS = 1 << 28
 #if defined(__CUDA_ARCH__)
 __syncthreads();
 if (threadIdx.x == 0) {
-    // arrive: one atomic per block on a monotonic 64-bit counter. Every launch of the grid kernel
-    // runs whole barriers of nblocks arrivals, so the counter is a multiple of nblocks between
-    // launches, and this barrier completes when it reaches the next multiple above old.
+    // arrive: one atomic per block on a 64-bit counter. Every launch of the grid kernel runs
+    // whole barriers of nblocks arrivals from 0 (lane_finish resets it), so this barrier
+    // completes when the counter reaches the next multiple of nblocks above old.
     unsigned long long* c = (unsigned long long*)bar.data;
     __threadfence();  // release: this block's writes (ordered before by __syncthreads) first
     unsigned long long nb = (unsigned long long)nblocks;
@@ -1438,8 +1438,9 @@ if (threadIdx.x == 0) {
         now = *((volatile unsigned long long*)c);
 #endif
         if ((now & LOW) >= target) {
-            // every arrival of this step lies after this block's previous arrival (s_prev) and
-            // is counted in now: no new request bits between the two, no request this step
+            // every arrival of this step lies after this block's previous arrival (s_prev, the
+            // counter just after it) and is counted in now: no new request bits between the
+            // two, no request this step
             // (bits of the neighbouring steps can only make the hint a false alarm)
             if (first == 0) hint = (((now >> 40) - (s_prev >> 40)) & 0xffffffull) != 0ull;
             break;
@@ -1455,7 +1456,7 @@ if (threadIdx.x == 0) {
 #if __CUDA_ARCH__ < 700
     __threadfence();
 #endif
-    s_prev = old;
+    s_prev = old + add;  // (this block's own arrival is inside the window it closes: not in the next)
     s_hint = hint;
 }
 __syncthreads();
@@ -1483,7 +1484,7 @@ def grid_sync_hint(bar: wp.array(dtype=wp.int64), nblocks: int, max_polls: int, 
 asm volatile("barrier.cluster.arrive.release.aligned;" ::: "memory");
 asm volatile("barrier.cluster.wait.acquire.aligned;" ::: "memory");
 #elif defined(__CUDA_ARCH__)
-__syncthreads();  // (no clusters before sm_90: the engine does not pick this barrier there)
+__trap();  // no clusters before sm_90 (the engine never picks this barrier there): stop loudly
 #endif
 """
 )
@@ -2109,8 +2110,9 @@ def get_fused_lanes(precision: str, tangential: bool, floor: str, sliding: str, 
                     prefetch_i(nbr, row + max_nbr - 1)
                     prefetch_i(c_partner, old)
                     prefetch_i(c_partner, old + K - 1)
-                    prefetch_r(c_ut, old)
-                    prefetch_r(c_ut, old + K - 1)
+                    if wp.static(SPIN):  # (without friction c_ut is a one-element placeholder)
+                        prefetch_r(c_ut, old)
+                        prefetch_r(c_ut, old + K - 1)
                 rebuild = int(0)
                 if s == 0 and pending != 0:
                     rebuild = 1
