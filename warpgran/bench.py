@@ -114,7 +114,7 @@ def run_warpgran(name, device, precision, integrator, steps, warmup, n=None, see
         "integrator": integrator,
         "path": sim.path + (f":{sim.fused_kernel}" if sim.fused_kernel else ""),
         "fused_block": getattr(sim, "fused_block", None) if sim.fused_kernel in ("lane", "grid") else None,
-        "grid_barrier": getattr(sim, "grid_barrier", None),
+        "grid_barrier": sim.grid_barrier,
         "tangential": sim.tangential,
         "mu": float(mat.mu),
         "block": sim.block,

@@ -277,6 +277,7 @@ class Simulation:
             # not one thread block looping over a thousand disks)
             fused = "grid"
         self.fused_kernel = None
+        self.grid_barrier = None  # the grid kernel's barrier ("acqrel", "fence", "hint", "cluster")
         if path == "fused":
             if not contiguous:
                 raise ParameterError("path = 'fused' is invalid for this scene: its replicas' disks are not contiguous")
@@ -333,7 +334,8 @@ class Simulation:
                         and self.n_blocks <= K.GRID_CLUSTER_MAX):
                     # the launch fits one thread-block cluster: its hardware barrier is the grid's
                     barrier, cluster = "cluster", self.n_blocks
-                self.grid_barrier = barrier if fused == "grid" else None
+                if fused == "grid":
+                    self.grid_barrier = barrier
                 self.kl = K.get_fused_lanes(self.precision, self.tangential, self.scene.floor.kind, self.sliding,
                                             self.integrator, int(fused_block), grid=fused == "grid",
                                             barrier=barrier, cluster=cluster)

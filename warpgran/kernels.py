@@ -1362,23 +1362,21 @@ def grid_sync(bar: wp.array(dtype=wp.int64), nblocks: int, max_polls: int, error
     ...
 
 
-@wp.func_native(
-    """
-#if defined(__CUDA_ARCH__)
-__syncthreads();
-if (threadIdx.x == 0) {
-    // grid_sync's counter protocol with release/acquire operations instead of the two full
-    // fences: the arrival is an acq_rel atomic, the polls are acquire loads
+# grid_sync's counter protocol with release/acquire operations instead of the two full fences
+# (the arrival an acq_rel atomic, the polls acquire loads), as thread 0 of a block runs it; the
+# two barriers below fill in what a block adds (@ADD@), which bits count arrivals (@LOW@) and
+# what it does once every block has arrived (@DONE@)
+_ACQREL_ARRIVE_AND_WAIT = """
     unsigned long long* c = (unsigned long long*)bar.data;
     unsigned long long nb = (unsigned long long)nblocks;
-    unsigned long long one = 1ull, old, now;
+    unsigned long long add = @ADD@, old, now;
 #if __CUDA_ARCH__ >= 700
-    asm volatile("atom.acq_rel.gpu.global.add.u64 %0, [%1], %2;" : "=l"(old) : "l"(c), "l"(one) : "memory");
+    asm volatile("atom.acq_rel.gpu.global.add.u64 %0, [%1], %2;" : "=l"(old) : "l"(c), "l"(add) : "memory");
 #else
     __threadfence();  // (before sm_70: no acquire/release operations, grid_sync's fences)
-    old = atomicAdd(c, one);
+    old = atomicAdd(c, add);
 #endif
-    unsigned long long target = (old / nb + 1ull) * nb;
+    unsigned long long target = ((old & (@LOW@)) / nb + 1ull) * nb;
     long long polls = 0;
     do {
 #if __CUDA_ARCH__ >= 700
@@ -1386,7 +1384,10 @@ if (threadIdx.x == 0) {
 #else
         now = *((volatile unsigned long long*)c);
 #endif
-        if (now >= target) break;
+        if ((now & (@LOW@)) >= target) {
+            @DONE@
+            break;
+        }
         ++polls;
         if ((polls & 1023) == 0 && *((volatile int*)(errors.data + @ERR@)) != 0) break;  // (see grid_sync)
         if (polls > (long long)max_polls) {
@@ -1398,10 +1399,21 @@ if (threadIdx.x == 0) {
 #if __CUDA_ARCH__ < 700
     __threadfence();
 #endif
+""".replace("@ERR@", str(ERR_BARRIER)).replace("@NERR@", str(N_ERRORS))
+
+
+@wp.func_native(
+    """
+#if defined(__CUDA_ARCH__)
+__syncthreads();
+if (threadIdx.x == 0) {
+"""
+    + _ACQREL_ARRIVE_AND_WAIT.replace("@ADD@", "1ull").replace("@LOW@", "~0ull").replace("@DONE@", "")
+    + """
 }
 __syncthreads();
 #endif
-""".replace("@ERR@", str(ERR_BARRIER)).replace("@NERR@", str(N_ERRORS))
+"""
 )
 def grid_sync_acqrel(bar: wp.array(dtype=wp.int64), nblocks: int, max_polls: int,
                      errors: wp.array(dtype=wp.int32)):
@@ -1418,44 +1430,16 @@ __shared__ int s_hint;
 __shared__ unsigned long long s_prev;
 int any = __syncthreads_or(req);
 if (threadIdx.x == 0) {
-    unsigned long long* c = (unsigned long long*)bar.data;
-    const unsigned long long LOW = (1ull << 40) - 1ull;
-    unsigned long long nb = (unsigned long long)nblocks;
-    unsigned long long add = any ? 1ull + (1ull << 40) : 1ull, old, now;
-#if __CUDA_ARCH__ >= 700
-    asm volatile("atom.acq_rel.gpu.global.add.u64 %0, [%1], %2;" : "=l"(old) : "l"(c), "l"(add) : "memory");
-#else
-    __threadfence();
-    old = atomicAdd(c, add);
-#endif
-    unsigned long long target = ((old & LOW) / nb + 1ull) * nb;
     int hint = 1;
-    long long polls = 0;
-    do {
-#if __CUDA_ARCH__ >= 700
-        asm volatile("ld.acquire.gpu.global.u64 %0, [%1];" : "=l"(now) : "l"(c) : "memory");
-#else
-        now = *((volatile unsigned long long*)c);
-#endif
-        if ((now & LOW) >= target) {
-            // every arrival of this step lies after this block's previous arrival (s_prev, the
-            // counter just after it) and is counted in now: no new request bits between the
-            // two, no request this step
-            // (bits of the neighbouring steps can only make the hint a false alarm)
-            if (first == 0) hint = (((now >> 40) - (s_prev >> 40)) & 0xffffffull) != 0ull;
-            break;
-        }
-        ++polls;
-        if ((polls & 1023) == 0 && *((volatile int*)(errors.data + @ERR@)) != 0) break;  // (see grid_sync)
-        if (polls > (long long)max_polls) {
-            atomicAdd(errors.data + @ERR@, 1);
-            errors.data[@NERR@ + @ERR@] = (int)blockIdx.x;
-            break;
-        }
-    } while (true);
-#if __CUDA_ARCH__ < 700
-    __threadfence();
-#endif
+"""
+    + _ACQREL_ARRIVE_AND_WAIT.replace("@ADD@", "any ? 1ull + (1ull << 40) : 1ull").replace(
+        "@LOW@", "(1ull << 40) - 1ull").replace(
+        "@DONE@",
+        # every arrival of this step lies after this block's previous arrival (s_prev, the
+        # counter just after it) and is counted in now: no new request bits between the two, no
+        # request this step (bits of the neighbouring steps can only make the hint a false alarm)
+        "if (first == 0) hint = (((now >> 40) - (s_prev >> 40)) & 0xffffffull) != 0ull;")
+    + """
     s_prev = old + add;  // (this block's own arrival is inside the window it closes: not in the next)
     s_hint = hint;
 }
@@ -1464,7 +1448,7 @@ return s_hint;
 #else
 return 1;
 #endif
-""".replace("@ERR@", str(ERR_BARRIER)).replace("@NERR@", str(N_ERRORS))
+"""
 )
 def grid_sync_hint(bar: wp.array(dtype=wp.int64), nblocks: int, max_polls: int, errors: wp.array(dtype=wp.int32),
                    req: int, first: int) -> int:
