@@ -29,11 +29,22 @@ def test_bench_batch_scene(tmp_path):
     assert r["n_replicas"] == 3 and r["n_flowing"] == 60 and r["path"] == "fused:loop"
 
 
+def test_bench_settles_and_compares_skins(tmp_path):
+    """--settle runs simulated time before the warm-up; several --skin values run side by side."""
+    out = tmp_path / "s.json"
+    bench.main(["--scene", "collisional", "--steps", "40", "--warmup", "10", "--block", "10", "--settle", "0.01",
+                "--skin", "0.3", "0.6", "--json", str(out)])
+    rows = json.loads(out.read_text())
+    assert [r["skin"] for r in rows] == [0.3, 0.6] and all(r["settle_t"] == 0.01 for r in rows)
+
+
 def test_bench_refuses_bad_sizes(capsys):
     import pytest
 
     for args, msg in ((["--n", "-5"], "--n = -5 is invalid: allowed range is --n >= 1"),
-                      (["--steps", "0"], "allowed --steps >= 1")):
+                      (["--steps", "0"], "allowed --steps >= 1"),
+                      (["--skin", "0"], "--skin = 0.0 is invalid: allowed range is --skin > 0"),
+                      (["--settle", "-1"], "--settle = -1.0 is invalid: allowed range is --settle >= 0")):
         with pytest.raises(SystemExit) as exc:
             bench.main(["--scene", "long_slope", *args])
         assert exc.value.code == 2 and msg in capsys.readouterr().err

@@ -74,7 +74,7 @@ def peak_memory_mb(device) -> float:
 
 
 def run_warpgran(name, device, precision, integrator, steps, warmup, n=None, seed=0, path="auto",
-                 block=100, mu=None, tangential=None, fused="auto", fused_block=None) -> dict:
+                 block=100, mu=None, tangential=None, fused="auto", fused_block=None, settle=0.0, skin=0.3) -> dict:
     import warp as wp
 
     from .engine import Simulation
@@ -89,9 +89,11 @@ def run_warpgran(name, device, precision, integrator, steps, warmup, n=None, see
     # step there (the engine refuses it for real runs, see docs/performance.md)
     sim = Simulation(sc, mat, integrator=integrator, dt=1e-4, device=device, precision=precision,
                      allow_coarse_float32=True, path=path, block=block, tangential=tangential, fused=fused,
-                     fused_block=fused_block)
+                     fused_block=fused_block, skin=skin)
     setup_s = time.perf_counter() - t0
     t0 = time.perf_counter()
+    if settle > 0:  # a developed flow: the first time units from rest are colder (fewer rebuilds)
+        sim.run(-(-int(round(settle / sim.dt)) // sim.block) * sim.block)
     if warmup > 0:
         # whole blocks and the timed run's remainder: every graph the timed run replays was
         # captured here (a 1000-step graph of the dense pack took as long to capture as its
@@ -125,6 +127,8 @@ def run_warpgran(name, device, precision, integrator, steps, warmup, n=None, see
         "steps_per_s": steps / wall,
         "particle_steps_per_s": steps * n_flow / wall,
         "setup_s": setup_s,
+        "settle_t": float(settle),
+        "skin": float(skin),
         "warmup_steps": int(warmup),
         "warmup_s": warm_s,
         "rebuilds_per_1000_steps": 1000.0 * (sim.n_builds - builds0) / steps,
@@ -193,13 +197,20 @@ def print_table(rows: list[dict]) -> None:
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m warpgran.bench", description=__doc__.split("\n")[0])
+    p = argparse.ArgumentParser(prog="python -m warpgran.bench", description=__doc__.split("\n")[0],
+                                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     p.add_argument("--scene", nargs="+", default=["long_slope", "collisional"], choices=SCENES)
-    p.add_argument("--device", default="cpu")
-    p.add_argument("--steps", type=int, default=20000)
-    p.add_argument("--warmup", type=int, default=2000)
-    p.add_argument("--precision", default="float64", choices=("float64", "float32"))
-    p.add_argument("--integrator", default="gear3", choices=("ab2", "gear3", "verlet"))
+    p.add_argument("--device", default="cpu", help="cpu, cuda or cuda:N")
+    p.add_argument("--steps", type=int, default=20000, help="timed steps")
+    p.add_argument("--warmup", type=int, default=2000,
+                   help="untimed steps first (compile, graph capture; rounded up to whole --block)")
+    p.add_argument("--settle", type=float, default=0.0,
+                   help="simulated time run before the warm-up, so that a developed flow is timed (the first "
+                        "time units from rest rebuild lists less often)")
+    p.add_argument("--skin", type=float, nargs="+", default=[0.3],
+                   help="Verlet-list skin in diameters (several: side by side; thicker = fewer rebuilds, longer lists)")
+    p.add_argument("--precision", default="float64", choices=("float64", "float32"), help="arithmetic")
+    p.add_argument("--integrator", default="gear3", choices=("ab2", "gear3", "verlet"), help="time integrator")
     p.add_argument("--path", nargs="+", default=["auto"], choices=("auto", "graph", "fused"),
                    help="engine path(s): several give a side-by-side comparison in one run")
     p.add_argument("--block", type=int, default=100, help="steps per graph replay / fused launch")
@@ -225,22 +236,27 @@ def main(argv=None) -> int:
     a = p.parse_args(argv)
     if a.n is not None and a.n < 1:
         p.error(f"--n = {a.n} is invalid: allowed range is --n >= 1")
+    if min(a.skin) <= 0:
+        p.error(f"--skin = {min(a.skin)} is invalid: allowed range is --skin > 0")
+    if a.settle < 0:
+        p.error(f"--settle = {a.settle} is invalid: allowed range is --settle >= 0")
     if a.steps < 1 or a.warmup < 0:
         p.error(f"--steps = {a.steps}, --warmup = {a.warmup} are invalid: allowed --steps >= 1, --warmup >= 0")
 
     rows = []
     for name in a.scene:
-        combos = [(p_, t_, f_, b_) for p_ in a.path for t_ in a.tangential
+        combos = [(p_, t_, f_, b_, s_) for p_ in a.path for t_ in a.tangential
                   for f_ in (a.fused if p_ != "graph" else ["auto"])
-                  for b_ in (a.fused_block if p_ != "graph" and f_ != "loop" else [None])]
-        for path, tang, fz, fb in combos:
+                  for b_ in (a.fused_block if p_ != "graph" and f_ != "loop" else [None]) for s_ in a.skin]
+        for path, tang, fz, fb, skin in combos:
             r = run_warpgran(name, a.device, a.precision, a.integrator, a.steps, a.warmup, n=a.n, path=path,
                              block=a.block, mu=a.mu, tangential=None if tang == "auto" else True, fused=fz,
-                             fused_block=fb)
+                             fused_block=fb, settle=a.settle, skin=skin)
             rows.append(r)
             blk = f", block {r['fused_block']}" if r.get("fused_block") else ""
             blk += f", {r['grid_barrier']} barrier" if r.get("grid_barrier") else ""
-            print(f"# {name}: {r['particle_steps_per_s']:.3g} particle-steps/s, {r['steps_per_s']:.3g} steps/s on "
+            blk += f", skin {skin:g}" if len(a.skin) > 1 else ""
+            print(f"# {name}{f' (from t = {a.settle:g})' if a.settle else ''}: {r['particle_steps_per_s']:.3g} particle-steps/s, {r['steps_per_s']:.3g} steps/s on "
                   f"{r['device']} ({r['path']} path{blk}, {r['rebuilds_per_1000_steps']:.3g} rebuilds per 1000 steps)",
                   flush=True)
         if a.lammps and name in ("long_slope", "collisional"):

@@ -247,13 +247,16 @@ class Simulation:
     #: barrier on an H100, long slope 1.70e5 steps/s in session 6), "fence" (__threadfence,
     #: the cooperative-groups pattern: 1.34 us, 1.60e5) or "hint" (session 7: "acqrel" whose
     #: counter also carries the lanes' rebuild requests, so that a step without one skips
-    #: reading the rebuild flag; bit for bit = loop on the H100, its speed not yet measured
-    #: alone); each equals the loop kernel bit for bit on the H100 (scripts/gpu_check.py)
+    #: reading the rebuild flag; session 8 on an H100: no faster than acqrel, 1.86e5 both on the
+    #: probe's long slope); each equals the loop kernel bit for bit on the H100 (scripts/gpu_check.py)
     GRID_BARRIER = "acqrel"
     #: True: a grid launch of at most kernels.GRID_CLUSTER_MAX blocks on sm_90+ runs as one
     #: thread-block cluster synchronised by the cluster's hardware barrier (kernels.cluster_sync)
-    #: instead of GRID_BARRIER. Session 7: compiles for sm_90, not yet run on a GPU, so off
-    GRID_CLUSTER = False
+    #: instead of GRID_BARRIER. Session 8 on an H100 80GB HBM3: the barrier alone 0.41 us against
+    #: acqrel's 0.90 us (scripts/grid_probe.py); long slope 1.74e5 steps/s against 1.63e5
+    #: (bench, alternated A/B); bit for bit = loop (scripts/gpu_check.py, 32 PASS). Launches of
+    #: more blocks (N > 1024 at GRID_BLOCK) keep GRID_BARRIER
+    GRID_CLUSTER = True
 
     def _choose_path(self, path: str, fused: str = "auto", fused_block: int | None = None) -> str:
         if path not in self.PATHS:
