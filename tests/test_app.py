@@ -118,6 +118,22 @@ def test_ci_run_writes_a_labelled_store(ci_run):
         assert (d / fig).stat().st_size > 1000
 
 
+def test_a_run_directory_holding_a_run_is_refused_and_the_summary_reads(ci_run):
+    """Running again into a directory that holds a run stops with the way out (resume or a new
+    directory) and leaves the run as it was; the summary a run ends with is short and rounded."""
+    from warpgran.__main__ import summary
+
+    d, metrics = ci_run
+    before = (d / "metrics.json").read_text()
+    with pytest.raises(ParameterError, match=r"it already holds a run \(run.zarr\); allowed: a new directory, or resume="):
+        simulate(registry.compose("collisional_flow", ["scale=ci", "output.progress=none"]), str(d))
+    assert (d / "metrics.json").read_text() == before
+    lines = summary(metrics, str(d))
+    assert lines[0].startswith("result: E = ") and " +- " in lines[0]
+    assert any(line.startswith("run: t_end = 30") for line in lines) and str(d) in lines[-1]
+    assert all(len(line) < 300 for line in lines)
+
+
 def test_interrupted_run_resumes_bit_for_bit(tmp_path):
     over = ["scale=ci", "output.progress=none", "run.t_end=8", "run.t_avg_start=0"]
     ref = tmp_path / "ref"
@@ -159,6 +175,10 @@ def test_complete_run_extends_bit_for_bit(tmp_path):
     assert b.attrs["status"] == "complete" and b.attrs["t_end"] == 8.0 and b.attrs["extended_from"] == 5.0
     for v in ("time", "energy", "collisions_pp", "x"):
         assert np.array_equal(a[v].values, b[v].values), v
+    # a second extension is checked against the extended end (8), not the first segment's (5)
+    for t in (8, 6):
+        with pytest.raises(ParameterError, match=f"extend = {t}.0 is invalid: allowed range is extend > the run's t_end = 8"):
+            simulate(registry.compose(None, [f"resume={short}", f"extend={t}"]), "unused")
 
 
 def test_sigkill_then_resume_equals_uninterrupted(tmp_path):

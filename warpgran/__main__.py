@@ -76,6 +76,32 @@ def _previous_job(run_dir: str, overrides: list) -> str:
     return "resumable" if os.path.exists(os.path.join(run_dir, CHECKPOINT)) else "new"
 
 
+#: metrics shown first in a run's summary, with their errors where they have one (the rest of
+#: the scalars follow; metrics.json holds them all, docs/store.md defines them)
+_FIRST = ("E", "N_c", "N_w", "t_c", "t_w", "t_multi", "multi_c", "multi_w", "E_final", "E_mean_window",
+          "order_parameter_final", "order_parameter_max", "onset_time")
+_RUN = ("t_end", "steps", "wall_s", "steps_per_s", "wall_s_total", "status")
+
+
+def summary(metrics: dict, run_dir: str) -> list[str]:
+    """A run's result as a few readable lines: the physics metrics rounded (value +- its
+    block error where it has one), then the run's cost, then where it was written."""
+    def num(v):
+        return f"{v:.4g}" if isinstance(v, float) else str(v)
+
+    scalars = {k: v for k, v in metrics.items() if isinstance(v, (int, float, str)) and not isinstance(v, bool)}
+    keys = [k for k in _FIRST if k in scalars] + sorted(
+        k for k in scalars if k not in _FIRST and k not in _RUN and not k.endswith("_err"))
+    items = [f"{k} = {num(scalars[k])}" + (f" +- {scalars[k + '_err']:.2g}" if k + "_err" in scalars else "")
+             for k in keys]
+    lines = ["result: " + ", ".join(items[i:i + 4]) for i in range(0, len(items), 4)]
+    cost = [f"{k} = {num(scalars[k])}" for k in _RUN if k in scalars]
+    lines.append("run: " + ", ".join(cost))
+    lines.append(f"written to {run_dir}: run.zarr (time series), metrics.json (all metrics), figures; "
+                 f"python -m warpgran.analysis {run_dir} re-analyses it (definitions: docs/store.md)")
+    return lines
+
+
 def _write_status(run_dir: str, status: str, message: str) -> None:
     with open(os.path.join(run_dir, "status.json"), "w") as fh:
         json.dump({"status": status, "message": message}, fh, indent=1)
@@ -111,7 +137,9 @@ def main(cfg: DictConfig) -> float | None:
                 shutil.rmtree(os.path.join(run_dir, "run.zarr"))  # a store without a checkpoint: start over
         metrics = simulate(cfg, run_dir)
         _write_status(run_dir, "complete", "")
-        log.info("done: %s", json.dumps({k: v for k, v in metrics.items() if not isinstance(v, (list, dict))}))
+        log.debug("done: %s", json.dumps({k: v for k, v in metrics.items() if not isinstance(v, (list, dict))}))
+        for line in summary(metrics, run_dir):
+            log.info("%s", line)
         value = metrics.get("E", metrics.get("E_final"))  # a number for Hydra sweepers, if there is one
         return float(value) if isinstance(value, (int, float)) else None
     except (ParameterError, StoreError) as exc:

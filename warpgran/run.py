@@ -175,6 +175,11 @@ def _simulate(cfg, run_dir: str, stop_after_rows: int | None = None) -> dict:
             "directory with free space (set hydra.run.dir=... or free some space)"
         ) from None
     store_path = os.path.join(run_dir, STORE)
+    if not resume and os.path.exists(store_path):
+        raise ParameterError(
+            f"hydra.run.dir = {run_dir!r} is invalid: it already holds a run ({STORE}); allowed: a new directory, or "
+            f"resume={run_dir} to continue that run (extend=T to run a complete one on to t = T)"
+        )
     resolved = C.to_container(cfg)
 
     wall_before, step0 = 0.0, 0  # wall time of the earlier segments of a resumed run, first step of this one
@@ -432,7 +437,9 @@ def _resume_config(path: str, extend: float | None = None, overrides=()):
         raise ParameterError(f"resume = {path!r} is invalid: it has no {CHECKPOINT} to continue from")
     cfg = OmegaConf.create(store.attrs["config"])
     settings = _resume_settings(overrides, cfg)
-    t_old = float(cfg.run.t_end)
+    # the run's current end: an extended run's store records its new t_end (its config keeps
+    # the first segment's)
+    t_old = float(store.attrs.get("t_end", cfg.run.t_end))
     if extend is not None:
         if not float(extend) > t_old:
             raise ParameterError(f"extend = {extend} is invalid: allowed range is extend > the run's t_end = {t_old:g}")
