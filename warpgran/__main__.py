@@ -144,8 +144,8 @@ def main(cfg: DictConfig) -> float | None:
         return float(value) if isinstance(value, (int, float)) else None
     except (ParameterError, StoreError) as exc:
         msg = str(exc)
-        log.error("bad input: %s", msg)
         if multirun:
+            log.error("bad input: %s", msg)
             _write_status(run_dir, "failed", f"bad input: {msg}")
             return None
         _remove_empty_run_dir(run_dir)

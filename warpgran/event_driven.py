@@ -778,10 +778,13 @@ class EventDrivenSimulation:
             self.collapses.append(ep)
             self.ep_of[i] = ep
             where = ", ".join([f"disk {d}" for d in ep["disks"]] + ep["floor"])
-            if len(self.collapses) <= 20:
-                log.info("inelastic collapse at t = %.9g: %s (%d collisions within %.3g)%s", t, where,
-                         ep["n_collisions"], ep["window"],
-                         "; TC model: collisions within t_c are elastic" if self.model.tc_model else "")
+            # the first few at INFO, the rest at DEBUG (a run counts them all: report()'s "collapses")
+            log.log(logging.INFO if len(self.collapses) <= 3 else logging.DEBUG,
+                    "inelastic collapse at t = %.9g: %s (%d collisions within %.3g)%s%s", t, where,
+                    ep["n_collisions"], ep["window"],
+                    "; TC model: collisions within t_c are elastic" if self.model.tc_model else "",
+                    "; later episodes are logged at DEBUG and counted in the metrics' collapses"
+                    if len(self.collapses) == 3 else "")
             if not self.model.tc_model:
                 raise InelasticCollapse(
                     f"inelastic collapse at t = {t:.9g}: {where} made {ep['n_collisions']} collisions in "

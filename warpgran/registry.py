@@ -89,7 +89,7 @@ def estimate(cfg) -> dict:
     if hint is not None:  # an analysis that does its own runs (accuracy_vs_cost) states its cost
         cpu = gpu = float(hint)
     return {"disks": n, "steps": steps, "t_end": float(cfg.run.t_end), "dt": dt, "cpu_s": cpu, "gpu_s": gpu,
-            "device": cfg.run.device}
+            "device": cfg.run.device, "own_runs": hint is not None}
 
 
 def entries() -> list[Entry]:
@@ -117,7 +117,11 @@ def main() -> int:
         print(f"{e.name}: {e.description}")
         print(f"    reproduces: {e.thesis}; analysis: {e.analysis}")
         for s, d in e.scales.items():
-            print(f"    scale={s:<6} {d['disks']:>6} disks, t_end = {d['t_end']:<7g} {d['steps']:>11,} steps"
+            if d.get("own_runs"):  # the configured system is a placeholder: the analysis runs its own
+                print(f"    scale={s:<6} the analysis runs its own systems: ~{_fmt_s(d['cpu_s'])} on a CPU core")
+                continue
+            what = f"{d['disks']:>6} disk{'s' if d['disks'] != 1 else ' '}"
+            print(f"    scale={s:<6} {what}, t_end = {d['t_end']:<7g} {d['steps']:>11,} steps"
                   f"  ~{_fmt_s(d['cpu_s'])} on a CPU core, ~{_fmt_s(d['gpu_s'])} on an H100/H200")
     return 0
 
