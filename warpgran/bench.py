@@ -92,8 +92,11 @@ def run_warpgran(name, device, precision, integrator, steps, warmup, n=None, see
                      fused_block=fused_block, skin=skin)
     setup_s = time.perf_counter() - t0
     t0 = time.perf_counter()
+    settled = None
     if settle > 0:  # a developed flow: the first time units from rest are colder (fewer rebuilds)
         sim.run(-(-int(round(settle / sim.dt)) // sim.block) * sim.block)
+        st = sim.state()
+        settled = {k: np.asarray(st[k], float) for k in ("x", "v", "omega")}
     if warmup > 0:
         # whole blocks and the timed run's remainder: every graph the timed run replays was
         # captured here (a 1000-step graph of the dense pack took as long to capture as its
@@ -134,22 +137,33 @@ def run_warpgran(name, device, precision, integrator, steps, warmup, n=None, see
         "rebuilds_per_1000_steps": 1000.0 * (sim.n_builds - builds0) / steps,
         "mean_energy": float(np.mean(sim.mean_energy())),
         "peak_mem_mb": peak_memory_mb(sim.device),
+        # the state the timed run started from, for LAMMPS to start from too (not in --json)
+        "_settled": settled,
     }
 
 
-def run_lammps_scene(name, steps, warmup, nprocs, seed=0, n=None) -> dict:
+def run_lammps_scene(name, steps, warmup, nprocs, seed=0, n=None, settled=None) -> dict:
+    """The scene in LAMMPS, from its initial condition or, with ``settled`` (positions,
+    velocities and spins of warpgran's run at the end of its ``--settle``), from that developed
+    state (LAMMPS' contact history then starts empty)."""
     from . import lammps_ref
     from .material import TABLE_6_1 as m
 
     sc = build_scene(name, seed=seed, n=n)
     fl = sc.floor.disk_positions()
-    x = np.concatenate([sc.x[:, 0], fl[:, 0]])
-    y = np.concatenate([sc.x[:, 1], fl[:, 1]])
+    pos = sc.x if settled is None else settled["x"]
+    x = np.concatenate([pos[:, 0], fl[:, 0]])
+    y = np.concatenate([pos[:, 1], fl[:, 1]])
+    vel = {}
+    if settled is not None:
+        zero = np.zeros(len(fl))
+        vel = dict(vx=np.concatenate([settled["v"][:, 0], zero]), vy=np.concatenate([settled["v"][:, 1], zero]),
+                   omega=np.concatenate([settled["omega"], zero]))
     d = np.concatenate([sc.diameter, np.full(len(fl), sc.floor.diameter)])
     is_floor = np.concatenate([np.zeros(sc.n, bool), np.ones(len(fl), bool)])
     res = lammps_ref.run_lammps(
         x, y, d, is_floor, sc.L, sin_theta=float(sc.gravity[0, 0]), k_n=m.k_n, eta_n=m.eta_n, k_t=m.k_t,
-        eta_t=m.eta_t, mu=m.mu, dt=1e-4, steps=steps, nprocs=nprocs, warmup_steps=warmup,
+        eta_t=m.eta_t, mu=m.mu, dt=1e-4, steps=steps, nprocs=nprocs, warmup_steps=warmup, **vel,
     )
     return {
         "engine": f"lammps ({nprocs} rank{'s' if nprocs > 1 else ''})",
@@ -261,7 +275,9 @@ def main(argv=None) -> int:
                   flush=True)
         if a.lammps and name in ("long_slope", "collisional"):
             for nproc in a.lammps_np:
-                lr = run_lammps_scene(name, a.steps, a.warmup, nproc, n=a.n if name == "long_slope" else None)
+                lr = run_lammps_scene(name, a.steps, a.warmup, nproc, n=a.n if name == "long_slope" else None,
+                                      settled=r["_settled"])
+                lr["settle_t"] = float(a.settle)
                 lr["ratio_warpgran_over_this"] = r["particle_steps_per_s"] / lr["particle_steps_per_s"]
                 rows.append(lr)
                 print(f"# {name}: LAMMPS {nproc} rank(s) {lr['particle_steps_per_s']:.3g}; "
@@ -284,6 +300,8 @@ def main(argv=None) -> int:
         print(f"# cold kernel compile + first 200 steps (long_slope, {a.device}, {a.precision}): {c:.1f} s")
         for r in rows:
             r["cold_compile_s"] = c
+    for r in rows:
+        r.pop("_settled", None)
     print_table(rows)
     if a.json:
         os.makedirs(os.path.dirname(os.path.abspath(a.json)), exist_ok=True)
