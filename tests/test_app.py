@@ -114,6 +114,7 @@ def test_ci_run_writes_a_labelled_store(ci_run):
     for k in ("E", "N_c", "N_w", "t_c", "t_w", "multi_c", "multi_w"):
         assert np.isfinite(on_disk[k]) and np.isfinite(on_disk[k + "_err"])
     assert on_disk["N_c"] > 0.3 and 0 < on_disk["t_c"] < 0.1
+    assert 0 < on_disk["list_rebuilds_per_1000_steps"] < 1000  # a flowing gas rebuilds its lists, not every step
     for fig in ("energy.png", "spacetime.png", "snapshot.png"):
         assert (d / fig).stat().st_size > 1000
 

@@ -80,7 +80,7 @@ def _previous_job(run_dir: str, overrides: list) -> str:
 #: the scalars follow; metrics.json holds them all, docs/store.md defines them)
 _FIRST = ("E", "N_c", "N_w", "t_c", "t_w", "t_multi", "multi_c", "multi_w", "E_final", "E_mean_window",
           "order_parameter_final", "order_parameter_max", "onset_time")
-_RUN = ("t_end", "steps", "wall_s", "steps_per_s", "wall_s_total", "status")
+_RUN = ("t_end", "steps", "wall_s", "steps_per_s", "wall_s_total", "list_rebuilds_per_1000_steps", "status")
 
 
 def summary(metrics: dict, run_dir: str) -> list[str]:

@@ -234,6 +234,7 @@ def _simulate(cfg, run_dir: str, stop_after_rows: int | None = None) -> dict:
             fh.write(OmegaConf.to_yaml(cfg, resolve=True))
     n_bins = int(store.group["xbin"].shape[0])
     counts = scene.counts()
+    builds0 = getattr(sim, "n_builds", 0)  # (cumulative over segments: the checkpoint carries it)
 
     def record_row():
         e = sim.kinetic_energy()
@@ -350,6 +351,8 @@ def _simulate(cfg, run_dir: str, stop_after_rows: int | None = None) -> dict:
     metrics.update({"steps": sim.step, "wall_s": wall,
                     "steps_per_s": (sim.step - step0) / wall if wall > 0 else float("nan"),
                     "wall_s_total": _wall_total(wall_before, wall), "status": "complete"})
+    if hasattr(sim, "n_builds") and sim.step > step0:  # the neighbour lists' cost (the skin's trade), this segment
+        metrics["list_rebuilds_per_1000_steps"] = 1000.0 * (sim.n_builds - builds0) / (sim.step - step0)
     if hasattr(sim, "report"):  # event-driven: events, events/s, collapse episodes
         metrics.update(sim.report())
     store.set_attrs(metrics=metrics)
