@@ -291,7 +291,48 @@ def test_energy_is_conserved_for_elastic_rough_disks_and_a_restart_goes_on():
     assert other.kinetic_energy().sum() == pytest.approx(e0, rel=1e-12) and other.n_collisions > sim.n_collisions
 
 
+def test_a_restored_checkpoint_continues_bit_for_bit_and_taking_one_changes_nothing():
+    """The checkpoint holds the whole engine (lazy per-disk states, cells in order, the event
+    queue): a fresh engine restored from it runs on exactly as the original; and an engine that
+    took checkpoints runs exactly as one that took none (on the bumpy slope: floor disks, a TC
+    model, cell crossings)."""
+    sc = S.slope(40, 0.45, floor="bumpy", n_s=40, seed=3)
+    model = HardDiskModel(0.7, 0.7, 1e9, e_w=0.7, beta_w=0.7, t_c=1e-4)
+    a, b = EventDrivenSimulation(sc, model), EventDrivenSimulation(sc, model)
+    a.run_until(3.0)
+    b.run_until(3.0)
+    for k in range(5):  # a checkpoint mid-way between outputs: the engine is not synchronised
+        a.run_until(3.0 + 0.37 * (k + 1) + 1e-3 * k)
+        b.run_until(3.0 + 0.37 * (k + 1) + 1e-3 * k)
+        ck = a.checkpoint()
+    c = EventDrivenSimulation(sc, model)
+    c.restore(ck)
+    assert c.n_events == a.n_events and c.heap == a.heap and c.cells == a.cells
+    for sim in (a, b, c):
+        sim.run_until(6.0)
+    sa, sb, sc_ = a.state(), b.state(), c.state()
+    assert a.n_events > 1000 and a.n_crossings > 100
+    for key in ("x", "v", "omega"):
+        assert np.array_equal(sa[key], sb[key]) and np.array_equal(sa[key], sc_[key]), key
+    assert a.n_events == b.n_events == c.n_events and a.report()["collapses"] == c.report()["collapses"]
+
+
 # ----------------------------------------------------------------------------- the app
+def test_an_interrupted_event_driven_run_resumes_bit_for_bit(tmp_path):
+    """As the DEM's (tests/test_app.py): cut after row 7, resumed, the store equals one run's."""
+    over = ["scale=ci", "output.progress=none", "engine=event_driven", "run.t_end=8", "run.t_avg_start=0"]
+    ref, cut = tmp_path / "ref", tmp_path / "cut"
+    simulate(registry.compose("collisional_flow", over), str(ref))
+    with pytest.raises(KeyboardInterrupt):
+        simulate(registry.compose("collisional_flow", over), str(cut), stop_after_rows=7)
+    simulate(registry.compose(None, [f"resume={cut}", "output.progress=none"]), "unused")
+    a = xr.open_zarr(ref / "run.zarr", consolidated=False)
+    b = xr.open_zarr(cut / "run.zarr", consolidated=False)
+    assert b.attrs["status"] == "complete" and a.sizes["time"] == b.sizes["time"]
+    for v in ("time", "energy", "collisions_pp", "contact_steps_pp", "energy_steps", "x", "vx", "omega"):
+        assert np.array_equal(a[v].values, b[v].values), v
+
+
 def run_ed(tmp_path, name, *over):
     cfg = registry.compose(name, ["scale=ci", "output.progress=none", "engine=event_driven", *over])
     d = tmp_path / name

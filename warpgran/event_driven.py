@@ -543,7 +543,10 @@ class EventDrivenSimulation:
         self.steps_done = 0
 
     def _rebuild(self):
-        """Cells and the event queue from the current (synchronised) state."""
+        """Cells and the event queue from the current (synchronised) state. A cell is a dict
+        used as an insertion-ordered set, so that its members' order, and with it the order in
+        which events are predicted and pushed (their tie-breaking sequence numbers), can be
+        checkpointed and restored exactly."""
         self.cells: dict = {}
         self.cx = [0] * self.n
         self.cy = [0] * self.n
@@ -553,7 +556,7 @@ class EventDrivenSimulation:
             if self.Ly is not None:
                 cy %= self.ncy
             self.cx[i], self.cy[i] = cx, cy
-            self.cells.setdefault((self.rep[i], cx, cy), set()).add(i)
+            self.cells.setdefault((self.rep[i], cx, cy), {})[i] = None
         self.heap: list = []
         self.seq = 0
         for i in range(self.n):
@@ -978,14 +981,14 @@ class EventDrivenSimulation:
         if self.ncy:
             cy %= self.ncy
         if (cx, cy) != (self.cx[i], self.cy[i]):
-            self.cells[(self.rep[i], self.cx[i], self.cy[i])].discard(i)
+            self.cells[(self.rep[i], self.cx[i], self.cy[i])].pop(i, None)
             self.cx[i], self.cy[i] = cx, cy
-            self.cells.setdefault((self.rep[i], cx, cy), set()).add(i)
+            self.cells.setdefault((self.rep[i], cx, cy), {})[i] = None
 
     def _cross(self, i: int, code: int, t: float) -> None:
         self._sync(i, t)
         key = (self.rep[i], self.cx[i], self.cy[i])
-        self.cells[key].discard(i)
+        self.cells[key].pop(i, None)
         if code <= 2:
             d = 1 if code == 1 else -1
             cx = self.cx[i] + d
@@ -1011,7 +1014,7 @@ class EventDrivenSimulation:
                     self.y[i] += self.Ly
             self.cy[i] = cy
             dxs, dys = (-1, 0, 1), (d,)
-        self.cells.setdefault((self.rep[i], self.cx[i], self.cy[i]), set()).add(i)
+        self.cells.setdefault((self.rep[i], self.cx[i], self.cy[i]), {})[i] = None
         self.n_crossings += 1
         # only the newly adjacent row of cells (offset d from the new cell); earlier predictions stay valid
         self._predict(i, dxs, dys, full=False)
@@ -1197,18 +1200,29 @@ class EventDrivenSimulation:
               "t_fl", "t_multi", "e_int")
 
     def checkpoint(self) -> dict[str, np.ndarray]:
-        """The synchronised state and counters. A restored run re-predicts its events from them,
-        so it continues the same physics but not bit for bit (event times are recomputed from the
-        synchronised states)."""
-        for i in range(self.n):
-            self._sync(i, self.t)
+        """The whole engine state: every disk's state at its own last update (t0: the engine is
+        lazy, and the checkpoint leaves it so), the counters, the cells with their members in
+        order, the event queue as it is (times, sequence numbers, validity counters) and which
+        collapse episode each disk is in. A restored run continues bit for bit as the run would
+        have, and taking a checkpoint changes nothing in the run."""
         d = {"ed_" + k: np.asarray(getattr(self, k), dtype=float) for k in self._LISTS}
+        heap = self.heap
+        d["ed_heap_t"] = np.asarray([e[0] for e in heap], dtype=float)
+        d["ed_heap_int"] = np.asarray([e[1:] for e in heap], dtype=np.int64).reshape(len(heap), 6)
+        d["ed_cnt"] = np.asarray(self.cnt, dtype=np.int64)
+        d["ed_cell"] = np.asarray([self.cx, self.cy], dtype=np.int64)
+        keys = list(self.cells)
+        d["ed_cell_keys"] = np.asarray(keys, dtype=np.int64).reshape(len(keys), 3)
+        d["ed_cell_members"] = np.asarray([len(self.cells[k]) for k in keys] + [i for k in keys for i in self.cells[k]],
+                                          dtype=np.int64)
+        index = {id(ep): k for k, ep in enumerate(self.collapses)}
+        d["ed_ep_of"] = np.asarray([-1 if ep is None else index[id(ep)] for ep in self.ep_of], dtype=np.int64)
         d["ed_plast"] = np.asarray([(-10**9 if p is None else p) for p in self.plast], dtype=np.int64)
         d["ed_scalars"] = np.asarray(json.dumps({
             "t": self.t, "steps_done": self.steps_done, "n_events": self.n_events, "n_collisions": self.n_collisions,
             "n_stale": self.n_stale, "n_tc": self.n_tc, "n_rest": self.n_rest, "n_pocket": self.n_pocket, "n_lift": self.n_lift,
             "t_first_rest": self.t_first_rest, "n_crossings": self.n_crossings, "collapses": self.collapses, "hist": self.hist,
-            "tpair": [sorted(tp.items()) for tp in self.tpair]}, default=float))
+            "tpair": [list(tp.items()) for tp in self.tpair], "seq": self.seq}, default=float))
         d["signature"] = np.asarray(f"event_driven n={self.n} L={self.L}")
         return d
 
@@ -1232,9 +1246,26 @@ class EventDrivenSimulation:
             self.tpair = [{int(p): float(t) for p, t in tp} for tp in s["tpair"]]
         else:  # a checkpoint of an earlier version: the floor bodies of the recent history
             self.tpair = [{p: t for p, t in h if p < 0} for h in self.hist]
-        self.ep_of = [None] * self.n
-        self.cnt = [0] * self.n
-        self._rebuild()
+        if "ed_heap_t" not in data:  # a checkpoint of an earlier version (synchronised, no queue): re-predict
+            self.ep_of = [None] * self.n
+            self.cnt = [0] * self.n
+            self._rebuild()
+            return
+        self.seq = int(s["seq"])
+        self.cnt = [int(c) for c in np.asarray(data["ed_cnt"]).tolist()]
+        cxy = np.asarray(data["ed_cell"]).tolist()
+        self.cx, self.cy = [int(c) for c in cxy[0]], [int(c) for c in cxy[1]]
+        keys = [tuple(int(v) for v in k) for k in np.asarray(data["ed_cell_keys"]).tolist()]
+        members = [int(v) for v in np.asarray(data["ed_cell_members"]).tolist()]
+        sizes, flat = members[:len(keys)], members[len(keys):]
+        self.cells, at = {}, 0
+        for k, m in zip(keys, sizes):
+            self.cells[k] = dict.fromkeys(flat[at:at + m])
+            at += m
+        ts = np.asarray(data["ed_heap_t"], dtype=float).tolist()
+        ints = np.asarray(data["ed_heap_int"], dtype=np.int64).tolist()
+        self.heap = [(t, *(int(v) for v in e)) for t, e in zip(ts, ints)]  # a heap list stays a heap
+        self.ep_of = [None if k < 0 else self.collapses[k] for k in np.asarray(data["ed_ep_of"]).tolist()]
 
 
 # ----------------------------------------------------------------------------- config
