@@ -103,8 +103,13 @@ def test_ci_run_writes_a_labelled_store(ci_run):
         assert ds[v].dims == dims
     assert ds.sizes["disk"] == 50 and ds.sizes["time"] == 61 and ds.sizes["snap"] == 61
     np.testing.assert_allclose(ds["time"].values[-1], 30.0, atol=1e-3)
-    # density integrates to N along the slope
+    # density integrates to N along the slope, flux to N u-bar
     np.testing.assert_allclose((ds["density"].isel(time=-1).sum("xbin") * ds.attrs["bin_width"]).values, 50)
+    last = ds.isel(time=-1, snap=-1)
+    np.testing.assert_allclose(last["velocity"].values, [last["vx"].values.mean()], rtol=1e-12)
+    np.testing.assert_allclose((last["flux"].sum("xbin") * ds.attrs["bin_width"]).values, [last["vx"].values.sum()],
+                               rtol=1e-5)  # (flux is float32)
+    assert ds["velocity"].dims == ("time", "replica") and ds["flux"].dims == ("time", "replica", "xbin")
     for key in ("config", "versions", "git_commit", "device", "precision", "physics", "seed"):
         assert key in ds.attrs
     assert ds.attrs["physics"]["floor"] == "bumpy" and ds.attrs["precision"] == "float64"
@@ -157,6 +162,26 @@ def test_interrupted_run_resumes_bit_for_bit(tmp_path):
     for v in ("time", "energy", "energy_tagged", "collisions_pp", "contact_steps_multi", "energy_steps", "x", "vx",
               "omega"):
         assert np.array_equal(a[v].values, b[v].values), v
+
+
+def test_a_store_written_before_velocity_and_flux_resumes_with_them(tmp_path):
+    """velocity and flux came after store_version 1: a run whose store lacks them resumes, and
+    they hold NaN in its earlier rows and data in the rows after."""
+    import zarr
+
+    over = ["scale=ci", "output.progress=none", "run.t_end=8", "run.t_avg_start=0"]
+    cut = tmp_path / "old"
+    with pytest.raises(KeyboardInterrupt):
+        simulate(registry.compose("collisional_flow", over), str(cut), stop_after_rows=7)
+    g = zarr.open_group(str(cut / "run.zarr"), mode="r+")
+    n_old = g["time"].shape[0]
+    for name in ("velocity", "flux"):  # as a store written before them
+        del g[name]
+    simulate(registry.compose(None, [f"resume={cut}", "output.progress=none"]), "unused")
+    ds = xr.open_zarr(cut / "run.zarr", consolidated=False)
+    assert ds.attrs["status"] == "complete" and ds.sizes["time"] > n_old
+    v = ds["velocity"].values[:, 0]
+    assert np.isnan(v[:n_old - 1]).all() and np.isfinite(v[n_old:]).all()
 
 
 def test_complete_run_extends_bit_for_bit(tmp_path):

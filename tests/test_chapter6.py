@@ -144,3 +144,25 @@ def test_clustering_variants_compose(variant, n, L):
     assert sc.n == n and sc.L == pytest.approx(L)
     if variant == "e":
         assert sc.x[:, 0].max() < 0.5 * L  # the inhomogeneous start
+
+
+def test_cluster_kinematics_of_a_travelling_wave():
+    """A density wave that travels at c with flux = c rho + j (mass conservation's travelling
+    wave), noisy: its speed from the k = 1 phase (through several laps of the box), the line's
+    slope and intercept, and u-bar = mean flux / mean density."""
+    from warpgran.analysis.chapter6 import cluster_kinematics
+
+    L, nb, c, j = 100.0, 50, 3.7, 0.8
+    xb = (np.arange(nb) + 0.5) * L / nb
+    t = np.arange(0.0, 200.0, 1.0)  # 7 laps of the box
+    rng = np.random.default_rng(0)
+    rho = 1.0 + 0.6 * np.cos(2 * np.pi * (xb[None, :] - 20.0 - c * t[:, None]) / L) + 0.02 * rng.standard_normal((t.size, nb))
+    q = c * rho + j + 0.02 * rng.standard_normal((t.size, nb))
+    m = cluster_kinematics(t, rho, q, xb, L, t_from=10.0)
+    assert m["rows"] == 190
+    assert m["speed"] == pytest.approx(c, rel=1e-3) and m["wave_speed"] == pytest.approx(c, rel=1e-2)
+    assert m["through_flux"] == pytest.approx(j, abs=0.02)
+    assert m["mean_velocity"] == pytest.approx(q[10:].mean() / rho[10:].mean())
+    assert m["speed_over_mean_velocity"] == pytest.approx(c / (c + j / rho[10:].mean()), rel=1e-2)
+    with pytest.raises(ValueError, match="fewer than 3 rows"):
+        cluster_kinematics(t, rho, q, xb, L, t_from=199.5)

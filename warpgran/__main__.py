@@ -113,7 +113,7 @@ def main(cfg: DictConfig) -> float | None:
     from hydra.types import RunMode
 
     from .engine import SimulationError
-    from .run import simulate
+    from .run import resumed_run_dir, simulate
 
     hc = HydraConfig.get()
     run_dir = hc.runtime.output_dir
@@ -138,7 +138,7 @@ def main(cfg: DictConfig) -> float | None:
         metrics = simulate(cfg, run_dir)
         _write_status(run_dir, "complete", "")
         log.debug("done: %s", json.dumps({k: v for k, v in metrics.items() if not isinstance(v, (list, dict))}))
-        for line in summary(metrics, run_dir):
+        for line in summary(metrics, resumed_run_dir(str(cfg.resume)) if cfg.get("resume") else run_dir):
             log.info("%s", line)
         value = metrics.get("E", metrics.get("E_final"))  # a number for Hydra sweepers, if there is one
         return float(value) if isinstance(value, (int, float)) else None

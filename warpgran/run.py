@@ -92,10 +92,12 @@ class Progress:
             self.bar.close()
 
 
-def _density(x: np.ndarray, replica: np.ndarray, n_rep: int, L: float, n_bins: int) -> np.ndarray:
+def _density(x: np.ndarray, replica: np.ndarray, n_rep: int, L: float, n_bins: int, weights=None) -> np.ndarray:
+    """Disks per unit length in each bin of x, per replica; with ``weights`` (e.g. v_x: the
+    flux along the slope) their sum over the bin width."""
     b = np.minimum((x / L * n_bins).astype(np.int64), n_bins - 1)
     h = np.zeros((n_rep, n_bins))
-    np.add.at(h, (replica, b), 1.0)
+    np.add.at(h, (replica, b), 1.0 if weights is None else weights)
     return h / (L / n_bins)
 
 
@@ -256,6 +258,8 @@ def _simulate(cfg, run_dir: str, stop_after_rows: int | None = None) -> dict:
             "contact_steps_pp": per_rep(obs.steps_pp).round(), "contact_steps_floor": per_rep(obs.steps_floor).round(),
             "contact_steps_multi": per_rep(obs.steps_multi).round(), "energy_steps": per_rep(obs.energy_sum),
             "density": _density(st["x"][:, 0], rep, R, scene.L, n_bins),
+            "velocity": per_rep(st["v"][:, 0]) / counts,
+            "flux": _density(st["x"][:, 0], rep, R, scene.L, n_bins, weights=st["v"][:, 0]),
         })
         return st, float(np.mean(e_rep)), e_rep, obs
 
@@ -421,6 +425,11 @@ def _wall_total(before, now: float):
     return None if before is None else float(before) + now
 
 
+def resumed_run_dir(path: str) -> str:
+    """The run directory that ``resume=path`` continues (path may name its run.zarr)."""
+    return path[:-len(STORE)].rstrip("/") if path.rstrip("/").endswith(STORE) else path
+
+
 def _resume_config(path: str, extend: float | None = None, overrides=()):
     """(run_dir, config) of the run to resume, from its store (not from the command line): only
     ``extend`` (the new t_end, which lets a complete run continue) and the command line's
@@ -428,7 +437,7 @@ def _resume_config(path: str, extend: float | None = None, overrides=()):
     CPU) change it."""
     from omegaconf import OmegaConf
 
-    run_dir = path[:-len(STORE)].rstrip("/") if path.rstrip("/").endswith(STORE) else path
+    run_dir = resumed_run_dir(path)
     store_path = os.path.join(run_dir, STORE)
     if not os.path.isdir(run_dir):
         raise ParameterError(f"resume = {path!r} is invalid: no such directory (give a run directory holding run.zarr)")

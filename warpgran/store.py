@@ -15,6 +15,10 @@ time series, dims (time[, replica[, xbin]]), one row per output interval:
                                      >= 2 bodies, summed over the replica's disks
     energy_steps (time, replica)     cumulative sum over steps and disks of E_i (time averages)
     density (time, replica, xbin)    disks per unit length along the slope, in bins of x
+    velocity (time, replica)         u-bar(t): the mean velocity along the slope (mean v_x)
+    flux (time, replica, xbin)       the disks' flux along the slope in each bin: the sum of
+                                     their v_x over the bin width (flux / density = the bin's
+                                     mean velocity); NaN in rows of a store written before them
 snapshots, dims (snap[, disk]):
     snap_time, snap_step, x, y, vx, vy, omega, and the per-disk cumulative counters
     disk_collisions_pp, disk_collisions_floor, disk_contact_steps_pp, disk_contact_steps_floor
@@ -64,7 +68,12 @@ SERIES = {
     "contact_steps_multi": (("replica",), "i8"),
     "energy_steps": (("replica",), "f8"),
     "density": (("replica", "xbin"), "f4"),
+    "velocity": (("replica",), "f8"),
+    "flux": (("replica", "xbin"), "f4"),
 }
+#: series added after store_version 1 was fixed: a store written before lacks them, and
+#: reopening it for writing (resume) adds them with NaN in the rows it already has
+LATER_SERIES = ("velocity", "flux")
 SNAPSHOT_FIELDS = ("x", "y", "vx", "vy", "omega")
 # per-disk cumulative counters at each snapshot (e.g. who is in the bottom layer, sec. 4.3.3)
 SNAPSHOT_COUNTERS = ("disk_collisions_pp", "disk_collisions_floor", "disk_contact_steps_pp", "disk_contact_steps_floor")
@@ -90,7 +99,7 @@ class RunStore:
         self._snaps: list[dict] = []
         # the rows (snapshots) every array holds: the common prefix, should an earlier writer
         # have been stopped part-way through a flush
-        self._n_rows = min(int(group[n].shape[0]) for n in ("time", *SERIES)) if "time" in group else 0
+        self._n_rows = min(int(group[n].shape[0]) for n in ("time", *SERIES) if n in group) if "time" in group else 0
         self._n_snaps = min(int(group[n].shape[0]) for n in ("snap_time", "snap_step", *SNAPSHOT_FIELDS,
                                                                *SNAPSHOT_COUNTERS)) if "snap_time" in group else 0
 
@@ -152,7 +161,23 @@ class RunStore:
             raise StoreError(
                 f"{path!r} has store_version {ver!r}; this warpgran reads store_version {STORE_VERSION}"
             )
-        return cls(g, path)
+        store = cls(g, path)
+        if mode != "r":
+            store._add_later_series()
+        return store
+
+    def _add_later_series(self) -> None:
+        """A store written before LATER_SERIES existed: add them, NaN in its rows so far."""
+        g = self.group
+        sizes = {"replica": int(g.attrs["n_replicas"]), "xbin": int(g["xbin"].shape[0])}
+        for name in LATER_SERIES:
+            if name in g:
+                continue
+            dims, dtype = SERIES[name]
+            shape = (self._n_rows, *(sizes[d] for d in dims))
+            chunks = (max(1, min(1024, 2**20 // max(1, int(np.prod(shape[1:]))))), *shape[1:])
+            g.create_array(name, shape=shape, chunks=chunks, dtype=dtype, dimension_names=["time", *dims],
+                           fill_value=np.nan)
 
     # ------------------------------------------------------------------- writing
     @property

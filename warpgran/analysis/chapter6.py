@@ -230,6 +230,7 @@ def clustering(run_dir, store_path, cfg, mat) -> dict:
     out.update({"order_parameter_final": float(a[-1]), "order_parameter_max": float(a.max()),
                 "onset_time": t_on, "onset_threshold": thr})
     out = _batch_onsets(out, onsets, t, a_all)
+    out.update(_kinematics(ds, t, a_all, onsets, run_dir, plt))
     # snapshots at the thesis' times (t = 0, 1500, 5000), scaled to this run's length
     snap_t = ds["snap_time"].values if "snap_time" in ds else np.zeros(0)
     if snap_t.size == 0:
@@ -253,10 +254,106 @@ def clustering(run_dir, store_path, cfg, mat) -> dict:
     return out
 
 
+#: the cluster's kinematics are measured from this long after the onset (the cluster formed)
+#: to the run's end, if that leaves at least KINEMATICS_MIN_ROWS rows
+KINEMATICS_AFTER_ONSET = 200.0
+KINEMATICS_MIN_ROWS = 50
+
+
+def _kinematics(ds, t, a_all, onsets, run_dir, plt) -> dict:
+    """cluster_kinematics for every replica with a cluster, where the store has the flux (a
+    store written before it has NaN there); replica 0's values, the batch's medians and a
+    figure (flux against density, with the travelling wave's line)."""
+    import os
+
+    if "flux" not in ds:
+        return {}
+    flux = ds["flux"].values  # (time, replica, xbin)
+    dens = ds["density"].values
+    res = []
+    for r, (t_on, _) in enumerate(onsets):
+        ok = np.isfinite(flux[:, r]).all(axis=1)
+        if t_on is None or not ok.any():
+            res.append(None)
+            continue
+        t_from = max(t_on + KINEMATICS_AFTER_ONSET, float(t[ok][0]))
+        rows = ok & (t >= t_from)
+        if rows.sum() < KINEMATICS_MIN_ROWS:
+            res.append(None)
+            continue
+        res.append(cluster_kinematics(t[rows], dens[rows, r], flux[rows, r], ds["xbin"].values, ds.attrs["L"],
+                                      t_from))
+    got = [m for m in res if m is not None]
+    if not got:
+        return {}
+    out = {"cluster_kinematics": res}
+    for key in ("speed", "wave_speed", "through_flux", "mean_velocity", "speed_over_mean_velocity"):
+        out[f"cluster_{key}"] = float(np.median([m[key] for m in got]))
+    m0 = next(m for m in res if m is not None)
+    r0 = res.index(m0)
+    rows = (t >= m0["t_from"]) & np.isfinite(flux[:, r0]).all(axis=1)
+    fig, ax = plt.subplots(figsize=(4.5, 3.5))
+    dr, fr = dens[rows, r0].ravel(), flux[rows, r0].ravel()
+    ax.plot(dr, fr, ",", color="0.7", alpha=0.4)
+    ax.plot(m0["profile_density"], m0["profile_flux"], "k.", ms=4, label="profile in the cluster's frame (bins)")
+    rr = np.linspace(0, dens[rows, r0].max(), 10)
+    ax.plot(rr, m0["wave_speed"] * rr + m0["through_flux"], "r-", lw=1,
+            label=f"flux = {m0['wave_speed']:.3g} rho + {m0['through_flux']:.3g}\ncluster speed {m0['speed']:.3g}, "
+                  f"mean velocity {m0['mean_velocity']:.3g}")
+    ax.set_xlabel("density (disks per unit length)")
+    ax.set_ylabel("flux along the slope")
+    ax.set_title(f"replica {r0}, t >= {m0['t_from']:.0f}", fontsize=9)
+    ax.legend(frameon=False, fontsize=7)
+    fig.tight_layout()
+    fig.savefig(os.path.join(run_dir, "cluster_flux.png"), dpi=120)
+    plt.close(fig)
+    return out
+
+
 #: fixed threshold of A(t) for comparing the onsets of a batch (uniform flow: A ~ 0.06 at
 #: L = 1002; one cluster: A ~ 0.55): unlike the half-way rule it does not depend on how far
 #: each run got
 BATCH_ONSET_A = 0.3
+
+
+def cluster_kinematics(time, density, flux, xbin, L, t_from, k=1) -> dict:
+    """How a travelling cluster moves (beyond the thesis, which notes that "this cluster travels
+    the system with almost constant velocity"), from one replica's rows at t >= ``t_from``:
+
+    - ``speed`` c: the drift of the cluster's centre, x_c(t) = -arg(rho_k(t)) L / (2 pi k) with
+      rho_k = sum_x rho(x, t) exp(-2 pi i k x / L) (unwrapped; a least-squares line through
+      x_c(t));
+    - ``wave_speed`` and ``through_flux`` j: the line flux = c' rho + j through the profiles
+      of density and flux averaged in the cluster's frame (each row's bins shifted by x_c(t),
+      to the nearest bin). Mass conservation, d rho / dt + d flux / dx = 0, makes a profile that
+      travels unchanged at speed c obey flux - c rho = const across x, so c' should equal c (a
+      check of the measurement). j is the disks per unit time that cross the cluster in its own
+      frame: j > 0, the disks overtake it, entering at its back and leaving at its front;
+      ``profile_density`` and ``profile_flux`` are those averaged profiles (the cluster's
+      centre in the middle bin);
+    - ``mean_velocity`` u-bar: the mean flux over the mean density (the disks' mean speed), and
+      ``speed_over_mean_velocity`` = c / u-bar.
+    """
+    t = np.asarray(time, float)
+    sel = t >= t_from
+    if sel.sum() < 3:
+        raise ValueError(f"t_from = {t_from}: fewer than 3 rows after it (the run ends at t = {t[-1]:g})")
+    rho = np.asarray(density, float)[sel]
+    q = np.asarray(flux, float)[sel]
+    x = np.asarray(xbin, float)
+    rk = (rho * np.exp(-2j * np.pi * k * x / L)).sum(axis=1)
+    xc = -np.unwrap(np.angle(rk)) * L / (2 * np.pi * k)
+    c = float(np.polyfit(t[sel], xc, 1)[0])
+    nb = x.size
+    shift = nb // 2 - np.rint(np.mod(xc, L) / (L / nb) - 0.5).astype(int)  # the centre's bin -> the middle
+    idx = (np.arange(nb)[None, :] - shift[:, None]) % nb
+    rho_m = np.take_along_axis(rho, idx, axis=1).mean(axis=0)
+    q_m = np.take_along_axis(q, idx, axis=1).mean(axis=0)
+    slope, j = np.polyfit(rho_m, q_m, 1)
+    u = float(q.mean() / rho.mean())
+    return {"speed": c, "wave_speed": float(slope), "through_flux": float(j), "mean_velocity": u,
+            "speed_over_mean_velocity": c / u if u != 0 else float("nan"), "t_from": float(t_from),
+            "rows": int(sel.sum()), "profile_density": rho_m.tolist(), "profile_flux": q_m.tolist()}
 
 
 def _batch_onsets(out: dict, onsets, t, a_all) -> dict:
