@@ -14,6 +14,8 @@
 #                graph path against the grid kernel at 4 block sizes, phase_batch loop vs grid, the
 #                other GPU checks; then, with MODE2=cluster1, the clustering run on the fastest
 #                grid block (CLPATH is set from the benchmark)
+#   MODE=settle  session 8: the long slope from a developed flow (bench --settle), the skin's
+#                trade on the grid kernel, the graph path beside it
 #   MODE=ab      this tree's kernels against older copies' (AB_TREES="ab_old .": untracked
 #                directories, each with its warpgran/), the small scenes and dense_pack, twice,
 #                the GPU checks between
@@ -97,6 +99,18 @@ if [ "$MODE" = ab ]; then
     for t in $AB_TREES; do echo "== $t"; ab_bench $t $(basename $(cd $t && pwd))_2; echo "$t: $SECONDS s"; done
   fi
   echo "ab: $SECONDS s"
+  MODE=${MODE2:-none}
+fi
+if [ "$MODE" = settle ]; then
+  # session 8: the long slope in a developed flow (from t = 300; the bench's default times the
+  # first time units from rest, with ~8x fewer list rebuilds), the skin's trade on the grid
+  # kernel, the graph path beside it, and the clustered state's speed (8 replicas, t = 3000 run)
+  B="python -m warpgran.bench --device cuda --block 1000 --steps 50000 --warmup 2000 --scene long_slope"
+  $B --json $S/settle0.json 2>&1 | grep "^#"
+  $B --settle ${SETTLE_T:-300} --skin 0.3 0.45 0.6 0.2 --json $S/settle_skin.json 2>&1 | grep "^#"
+  $B --settle ${SETTLE_T:-300} --path graph --json $S/settle_graph.json 2>&1 | grep "^#"
+  $B --settle ${SETTLE_T:-300} --n 2000 --json $S/settle_2000.json 2>&1 | grep "^#"
+  echo "settle: $SECONDS s"
   MODE=${MODE2:-none}
 fi
 if [ "$MODE" = full ]; then

@@ -9,7 +9,9 @@ A is 0.06-0.18) and 0.3 (the onset, as the clustering analysis defines it); the 
 between the two; the uniform stage's level (mean A over t = 300-500) and the wave number that
 carries A at the onset. Prints a row per replica and, over the replicas that clustered: the
 share of the onset's variance that the wait carries, the rank correlation of the early level
-with the onset, and the quartiles of wait and growth, for each system size (N, L) apart. The figure: every A(t), and the same
+with the onset, and the quartiles of wait and growth, for each system size (N, L) apart; and
+how many replicas keep a cluster to the end (A(end): the smoothed A averaged over the last 300
+time units, above 0.3). The figure: every A(t), and the same
 curves shifted so that they cross 0.15 at t = 0 (if the growth is one process, they collapse).
 """
 
@@ -26,6 +28,7 @@ from scipy import stats
 from warpgran.analysis.chapter6 import order_parameter
 
 WAIT, ONSET, SMOOTH = 0.15, 0.3, 25
+LATE = 300.0  # a cluster "lasts" if the smoothed A averages above ONSET over the run's last LATE time units
 
 
 def smooth(a, w=SMOOTH):
@@ -58,6 +61,7 @@ def rows_of(store):
             "t": t, "a": a, "t_end": float(t[-1]),
             "early": float(order_parameter(rho[(t > 300) & (t < 500), r, :]).mean()),
             "wait": t_wait, "onset": t_on,
+            "late": float(a[t >= t[-1] - LATE].mean()),
             "k": None if i_on is None else int(f[i_on, 1:].argmax() + 1),
         }
 
@@ -65,7 +69,9 @@ def rows_of(store):
 def summarize(rows, label):
     """Print the statistics over the replicas of one size that clustered."""
     done = [r for r in rows if r["onset"] is not None and r["wait"] is not None]
-    print(f"\n{label}: {len(done)} of {len(rows)} replicas clustered", end="")
+    lasting = sum(r["late"] > ONSET for r in rows)
+    print(f"\n{label}: {len(done)} of {len(rows)} replicas clustered, {lasting} with a lasting cluster "
+          f"(A > {ONSET} over the last {LATE:g})", end="")
     if len(done) < 3:
         print(" (too few for statistics)")
         return
@@ -90,11 +96,12 @@ def main(argv=None):
     ap.add_argument("--out", default=None, help="write the figure here")
     a = ap.parse_args(argv)
     rows = [r for s in a.stores for r in rows_of(s)]
-    print(f"{'run':<34} {'t_end':>6} {'A(300-500)':>10} {'wait (A>0.15)':>13} {'onset (A>0.3)':>13} {'growth':>7} {'k':>3}")
+    print(f"{'run':<34} {'t_end':>6} {'A(300-500)':>10} {'wait (A>0.15)':>13} {'onset (A>0.3)':>13} {'growth':>7} {'k':>3} "
+          f"{'A(end)':>6}")
     for r in rows:
         grow = None if r["onset"] is None or r["wait"] is None else r["onset"] - r["wait"]
         print(f"{r['run']:<34} {r['t_end']:6.0f} {r['early']:10.3f} {str(r['wait']):>13} {str(r['onset']):>13} "
-              f"{str(grow):>7} {str(r['k']):>3}")
+              f"{str(grow):>7} {str(r['k']):>3} {r['late']:6.2f}")
     for size in sorted({(r["N"], r["L"]) for r in rows}):
         group = [r for r in rows if (r["N"], r["L"]) == size]
         summarize(group, f"N = {size[0]}, L = {size[1]:g}")
