@@ -166,3 +166,29 @@ def test_cluster_kinematics_of_a_travelling_wave():
     assert m["speed_over_mean_velocity"] == pytest.approx(c / (c + j / rho[10:].mean()), rel=1e-2)
     with pytest.raises(ValueError, match="fewer than 3 rows"):
         cluster_kinematics(t, rho, q, xb, L, t_from=199.5)
+
+
+def test_fundamental_diagram_fit_gives_the_kinematic_wave_speed():
+    """u(rho) = 6 - 2 rho + 0.3 rho^2: q = rho u, dq/drho at 1 = 6 - 4 + 0.9 = 2.9."""
+    from warpgran.analysis.chapter6 import fundamental_diagram_fit
+
+    rho = np.array([0.7, 0.8, 0.9, 1.0, 1.1, 1.25, 1.5])
+    u = 6 - 2 * rho + 0.3 * rho**2
+    f = fundamental_diagram_fit(rho, u, np.full(rho.size, 0.01))
+    assert f["c_at"] == pytest.approx(2.9, abs=1e-9) and f["u_at"] == pytest.approx(4.3)
+    assert f["c_over_u_at"] == pytest.approx(2.9 / 4.3)
+    noisy = u + 0.02 * np.random.default_rng(1).standard_normal(rho.size)
+    g = fundamental_diagram_fit(rho, noisy)  # unweighted: errors from the residuals
+    assert abs(g["c_at"] - 2.9) < 3 * g["c_at_err"] and 0 < g["c_at_err"] < 0.2
+    with pytest.raises(ValueError, match="needs >= 4 points"):
+        fundamental_diagram_fit(rho[:3], u[:3])
+
+
+def test_fundamental_diagram_experiment_ci(tmp_path):
+    """The experiment runs its batch over densities and reports u-bar per density and the
+    kinematic wave speed at rho = 1 (ci scale: a few time units, so only its plumbing)."""
+    d = tmp_path / "fd"
+    m = simulate(registry.compose("fundamental_diagram", ["scale=ci", "output.progress=none"]), str(d))
+    assert [p["rho"] for p in m["table"]] == [0.8, 1.0, 1.25, 1.5] and all(p["trials"] == 2 for p in m["table"])
+    assert np.isfinite(m["kinematic_wave_speed_at_1"]) and m["u_at_1"] > 0
+    assert (d / "fundamental_diagram.png").stat().st_size > 1000

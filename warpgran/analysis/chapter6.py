@@ -129,6 +129,88 @@ def uniform_flow_onset(run_dir, store_path, cfg, mat) -> dict:
     return out
 
 
+def fundamental_diagram_fit(rho, u, u_err=None, rho_at=1.0) -> dict:
+    """The flux q(rho) = rho u(rho) of uniform flows, and the kinematic wave speed
+    c(rho) = dq/drho: a density perturbation of a flow whose local flux follows q(rho) travels
+    at c (mass conservation, d rho / dt + d q(rho) / dx = 0; Lighthill-Whitham). u(rho) is fitted
+    by a quadratic in rho (weighted by 1 / u_err^2 if given), so c = u + rho du/drho. Returns the
+    fit's coefficients, u, q and c at ``rho_at``, and c's standard error from the fit's
+    covariance."""
+    rho = np.asarray(rho, float)
+    u = np.asarray(u, float)
+    if rho.size < 4 or np.unique(rho).size < 3:
+        raise ValueError(f"{rho.size} points at {np.unique(rho).size} densities: the quadratic fit needs >= 4 points "
+                         "at >= 3 densities")
+    w = None if u_err is None else 1.0 / np.maximum(np.asarray(u_err, float), 1e-12)
+    coef, cov = np.polyfit(rho, u, 2, w=w, cov="unscaled")
+    if w is None:  # no errors given: scale by the residuals' variance (n - 3 degrees of freedom)
+        cov = cov * float(np.sum((np.polyval(coef, rho) - u) ** 2)) / (rho.size - 3)
+    a2, a1, a0 = coef
+    r = float(rho_at)
+    u_at = a2 * r * r + a1 * r + a0
+    # c = d(rho u)/drho = 3 a2 r^2 + 2 a1 r + a0: linear in the coefficients
+    grad = np.array([3 * r * r, 2 * r, 1.0])
+    c_at = float(grad @ coef)
+    return {"coefficients": [float(a2), float(a1), float(a0)], "rho_at": r, "u_at": float(u_at), "q_at": float(r * u_at),
+            "c_at": c_at, "c_at_err": float(np.sqrt(grad @ cov @ grad)), "c_over_u_at": c_at / float(u_at)}
+
+
+def fundamental_diagram(run_dir, store_path, cfg, mat) -> dict:
+    """The uniform flows' mean velocity u-bar against density at one angle (a batch of
+    replicas over scenario.rho_values, short slopes below the clustering instability's reach),
+    their flux q = rho u-bar and the kinematic wave speed dq/drho (fundamental_diagram_fit),
+    which the clustering analysis' cluster speed can be set beside (docs/results.md). Replicas
+    classified accelerated or stopped (section 6.2's rule) are left out."""
+    import os
+
+    import xarray as xr
+
+    plt = _plt()
+    ds = xr.open_zarr(store_path, consolidated=False)
+    reps, res = _classify_all(ds, dict(cfg.experiment.get("params") or {}))
+    t = ds["time"].values
+    win = t >= float(cfg.run.t_avg_start)
+    vel = ds["velocity"].values[win]  # (rows, replica)
+    per = {}
+    for r, (row, (b, _)) in enumerate(zip(reps, res)):
+        if b in ("accelerated", "stopped"):
+            continue
+        per.setdefault(float(row["rho"]), []).append(float(np.mean(vel[:, r])))
+    table = [{"rho": rho, "u": float(np.mean(us)), "u_err": float(np.std(us, ddof=1) / np.sqrt(len(us)))
+              if len(us) > 1 else float("nan"), "trials": len(us)} for rho, us in sorted(per.items())]
+    out = {"table": table, "sin_theta": reps[0]["sin_theta"], "t_avg_start": float(cfg.run.t_avg_start)}
+    rho = np.array([p["rho"] for p in table])
+    u = np.array([p["u"] for p in table])
+    err = np.array([p["u_err"] for p in table])
+    fit = None
+    try:
+        fit = fundamental_diagram_fit(rho, u, err if np.isfinite(err).all() and (err > 0).all() else None)
+        out.update({"fit": fit, "u_at_1": fit["u_at"], "kinematic_wave_speed_at_1": fit["c_at"],
+                    "kinematic_wave_speed_at_1_err": fit["c_at_err"]})
+    except ValueError as exc:
+        out["fit_skipped"] = str(exc)
+    fig, ax = plt.subplots(1, 2, figsize=(9, 3.6))
+    ax[0].errorbar(rho, u, yerr=err, fmt="ko", ms=4)
+    ax[1].errorbar(rho, rho * u, yerr=rho * err, fmt="ko", ms=4)
+    if fit is not None:
+        rr = np.linspace(rho.min(), rho.max(), 50)
+        uu = np.polyval(fit["coefficients"], rr)
+        ax[0].plot(rr, uu, "r-", lw=1)
+        ax[1].plot(rr, rr * uu, "r-", lw=1)
+        ax[1].plot(rr, fit["q_at"] + fit["c_at"] * (rr - 1.0), "b--", lw=1,
+                   label=f"dq/drho at 1 = {fit['c_at']:.3g} +- {fit['c_at_err']:.2g}")
+        ax[1].legend(frameon=False, fontsize=8)
+    ax[0].set_xlabel(r"$\bar\rho$")
+    ax[0].set_ylabel(r"mean velocity $\bar u$")
+    ax[1].set_xlabel(r"$\bar\rho$")
+    ax[1].set_ylabel(r"flux $q = \bar\rho \bar u$")
+    fig.suptitle(f"uniform flows, sin theta = {reps[0]['sin_theta']:.2f}, L = {ds.attrs['L']:.4g}", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(os.path.join(run_dir, "fundamental_diagram.png"), dpi=120)
+    plt.close(fig)
+    return out
+
+
 def _classify_all(ds, params):
     reps = ds.attrs["replicas"]
     t = ds["time"].values
@@ -379,4 +461,5 @@ ANALYSES = {
     "phase_point": phase_point,
     "phase_diagram": phase_diagram,
     "clustering": clustering,
+    "fundamental_diagram": fundamental_diagram,
 }
