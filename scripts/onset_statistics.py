@@ -11,7 +11,9 @@ carries A at the onset. Prints a row per replica and, over the replicas that clu
 share of the onset's variance that the wait carries, the rank correlation of the early level
 with the onset, and the quartiles of wait and growth, for each system size (N, L) apart; and
 how many replicas keep a cluster to the end (A(end): the smoothed A averaged over the last 300
-time units, above 0.3). The figure: every A(t), and the same
+time units, above 0.3); and the k = 1 mode's speed (chapter6.phase_speed) while it grows
+(from A = 0.15 to 0.3) and once the cluster stands (from 200 after the onset). The figure:
+every A(t), and the same
 curves shifted so that they cross 0.15 at t = 0 (if the growth is one process, they collapse).
 """
 
@@ -25,7 +27,7 @@ import numpy as np
 import zarr
 from scipy import stats
 
-from warpgran.analysis.chapter6 import order_parameter
+from warpgran.analysis.chapter6 import order_parameter, phase_speed
 
 WAIT, ONSET, SMOOTH = 0.15, 0.3, 25
 LATE = 300.0  # a cluster "lasts" if the smoothed A averages above ONSET over the run's last LATE time units
@@ -62,8 +64,17 @@ def rows_of(store):
             "early": float(order_parameter(rho[(t > 300) & (t < 500), r, :]).mean()),
             "wait": t_wait, "onset": t_on,
             "late": float(a[t >= t[-1] - LATE].mean()),
+            # the k = 1 mode's speed while it grows (A from 0.15 to 0.3) and once the cluster stands
+            "c_grow": None if t_on is None or t_wait is None else phase_speed(
+                t, rho[:, r, :], np.asarray(g["xbin"]), float(g.attrs["L"]), t_wait, t_on),
+            "c_late": None if t_on is None else phase_speed(
+                t, rho[:, r, :], np.asarray(g["xbin"]), float(g.attrs["L"]), t_on + 200.0, t[-1]),
             "k": None if i_on is None else int(f[i_on, 1:].argmax() + 1),
         }
+
+
+def _f(v):
+    return "-" if v is None or not np.isfinite(v) else f"{v:.3g}"
 
 
 def summarize(rows, label):
@@ -88,6 +99,13 @@ def summarize(rows, label):
           f"covariance {2 * np.cov(w, g, bias=True)[0, 1] / np.var(o):.0%}")
     print(f"early level A(300-500) against onset: Spearman {rho_s:.2f} (p = {p_s:.3f})")
     print(f"wave number at the onset: {sorted(set(r['k'] for r in done))}")
+    cg = [r["c_grow"] for r in done if r["c_grow"] is not None and np.isfinite(r["c_grow"])]
+    cl = [r["c_late"] for r in done if r["c_late"] is not None and np.isfinite(r["c_late"])]
+    if cg:
+        print(f"k = 1 mode speed while it grows: median {np.median(cg):.3g} (quartiles {np.percentile(cg, 25):.3g}-"
+              f"{np.percentile(cg, 75):.3g}); once the cluster stands: "
+              + (f"median {np.median(cl):.3g} (quartiles {np.percentile(cl, 25):.3g}-{np.percentile(cl, 75):.3g})"
+                 if cl else "no rows"))
 
 
 def main(argv=None):
@@ -97,11 +115,11 @@ def main(argv=None):
     a = ap.parse_args(argv)
     rows = [r for s in a.stores for r in rows_of(s)]
     print(f"{'run':<34} {'t_end':>6} {'A(300-500)':>10} {'wait (A>0.15)':>13} {'onset (A>0.3)':>13} {'growth':>7} {'k':>3} "
-          f"{'A(end)':>6}")
+          f"{'A(end)':>6} {'c_grow':>6} {'c_late':>6}")
     for r in rows:
         grow = None if r["onset"] is None or r["wait"] is None else r["onset"] - r["wait"]
         print(f"{r['run']:<34} {r['t_end']:6.0f} {r['early']:10.3f} {str(r['wait']):>13} {str(r['onset']):>13} "
-              f"{str(grow):>7} {str(r['k']):>3} {r['late']:6.2f}")
+              f"{str(grow):>7} {str(r['k']):>3} {r['late']:6.2f} {_f(r['c_grow']):>6} {_f(r['c_late']):>6}")
     for size in sorted({(r["N"], r["L"]) for r in rows}):
         group = [r for r in rows if (r["N"], r["L"]) == size]
         summarize(group, f"N = {size[0]}, L = {size[1]:g}")

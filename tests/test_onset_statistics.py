@@ -20,18 +20,23 @@ def _load():
 def test_wait_and_onset_of_a_synthetic_wave(tmp_path, capsys):
     t = np.arange(0.0, 2001.0)
     amp = np.where(t < 800, 0.1, np.minimum(0.6, 0.1 + (t - 800) * 0.5 / 300))
-    x = (np.arange(100) + 0.5) / 100
-    rho = 10.0 * (1.0 + 2.0 * amp[:, None] * np.cos(2 * np.pi * x)[None, :])  # A = |rho_1| / rho_0 = amp
+    L, c = 100.0, 0.13  # the wave travels at c: 2.6 laps of the box
+    x = np.arange(100) + 0.5
+    rho = 10.0 * (1.0 + 2.0 * amp[:, None] * np.cos(2 * np.pi * (x[None, :] - c * t[:, None]) / L))  # A = amp
     g = zarr.open_group(str(tmp_path / "run.zarr"), mode="w")
     g.create_array("density", data=rho[:, None, :])
     g.create_array("time", data=t)
+    g.create_array("xbin", data=x)
     g.attrs["seed"] = 7
+    g.attrs["L"] = L
     mod = _load()
     (row,) = list(mod.rows_of(str(tmp_path / "run.zarr")))
     assert row["run"].endswith("seed 7") and row["k"] == 1
     assert abs(row["early"] - 0.1) < 1e-9
     # A crosses 0.15 at t = 830 and 0.3 at t = 920 (the 25-row running mean lags by < 1 row)
     assert abs(row["wait"] - 830) <= 2 and abs(row["onset"] - 920) <= 2
+    assert abs(row["c_grow"] - c) < 1e-6 and abs(row["c_late"] - c) < 1e-6  # the k = 1 mode's speed
+    assert row["late"] > 0.5  # a lasting cluster
     mod.main([str(tmp_path / "run.zarr"), "--out", str(tmp_path / "a.png")])
     out = capsys.readouterr().out
     assert "seed 7" in out and (tmp_path / "a.png").stat().st_size > 1000

@@ -398,6 +398,25 @@ def _kinematics(ds, t, a_all, onsets, run_dir, plt) -> dict:
 BATCH_ONSET_A = 0.3
 
 
+def mode_position(density, xbin, L, k=1) -> np.ndarray:
+    """The centre of the k-th density mode along the slope, x_c(t) = -arg(rho_k(t)) L / (2 pi k)
+    with rho_k = sum_x rho(x, t) exp(-2 pi i k x / L), unwrapped over the rows (density: (rows,
+    bins)): for rho ~ 1 + cos(2 pi k (x - x_c) / L) it is x_c, continued across the box's ends."""
+    x = np.asarray(xbin, float)
+    rk = (np.asarray(density, float) * np.exp(-2j * np.pi * k * x / L)).sum(axis=-1)
+    return -np.unwrap(np.angle(rk)) * L / (2 * np.pi * k)
+
+
+def phase_speed(time, density, xbin, L, t0, t1, k=1) -> float:
+    """The speed of the k-th density mode between t0 and t1: a least-squares line through
+    mode_position (NaN with fewer than 3 rows in the window)."""
+    t = np.asarray(time, float)
+    sel = (t >= t0) & (t <= t1)
+    if sel.sum() < 3:
+        return float("nan")
+    return float(np.polyfit(t[sel], mode_position(np.asarray(density)[sel], xbin, L, k), 1)[0])
+
+
 def cluster_kinematics(time, density, flux, xbin, L, t_from, k=1) -> dict:
     """How a travelling cluster moves (beyond the thesis, which notes that "this cluster travels
     the system with almost constant velocity"), from one replica's rows at t >= ``t_from``:
@@ -423,8 +442,7 @@ def cluster_kinematics(time, density, flux, xbin, L, t_from, k=1) -> dict:
     rho = np.asarray(density, float)[sel]
     q = np.asarray(flux, float)[sel]
     x = np.asarray(xbin, float)
-    rk = (rho * np.exp(-2j * np.pi * k * x / L)).sum(axis=1)
-    xc = -np.unwrap(np.angle(rk)) * L / (2 * np.pi * k)
+    xc = mode_position(rho, x, L, k)
     c = float(np.polyfit(t[sel], xc, 1)[0])
     nb = x.size
     shift = nb // 2 - np.rint(np.mod(xc, L) / (L / nb) - 0.5).astype(int)  # the centre's bin -> the middle
