@@ -184,6 +184,20 @@ def test_a_store_written_before_velocity_and_flux_resumes_with_them(tmp_path):
     assert np.isnan(v[:n_old - 1]).all() and np.isfinite(v[n_old:]).all()
 
 
+def test_an_interrupted_extension_resumes_to_the_extended_end(tmp_path):
+    """extend=T cut short, then a plain resume=: it runs on to T (the store's t_end), not to
+    the first segment's end; a path naming run.zarr/ with a slash resumes too."""
+    over = ["scale=ci", "output.progress=none", "run.t_avg_start=0"]
+    d = tmp_path / "run"
+    simulate(registry.compose("collisional_flow", over + ["run.t_end=2"]), str(d))
+    with pytest.raises(KeyboardInterrupt):
+        simulate(registry.compose(None, [f"resume={d}", "extend=5"]), "unused", stop_after_rows=3)
+    simulate(registry.compose(None, [f"resume={d}/run.zarr/", "output.progress=none"]), "unused")
+    ds = xr.open_zarr(d / "run.zarr", consolidated=False)
+    assert ds.attrs["status"] == "complete" and ds.attrs["t_end"] == 5.0
+    np.testing.assert_allclose(ds["time"].values[-1], 5.0, atol=1e-3)
+
+
 def test_complete_run_extends_bit_for_bit(tmp_path):
     """extend=T continues a complete run to a later t_end: the same rows as one run to T."""
     over = ["scale=ci", "output.progress=none", "run.t_avg_start=0"]

@@ -97,6 +97,9 @@ def run_warpgran(name, device, precision, integrator, steps, warmup, n=None, see
         sim.run(-(-int(round(settle / sim.dt)) // sim.block) * sim.block)
         st = sim.state()
         settled = {k: np.asarray(st[k], float) for k in ("x", "v", "omega")}
+        wp.synchronize_device(sim.device)
+    settle_s = time.perf_counter() - t0
+    t0 = time.perf_counter()
     if warmup > 0:
         # whole blocks and the timed run's remainder: every graph the timed run replays was
         # captured here (a 1000-step graph of the dense pack took as long to capture as its
@@ -137,7 +140,9 @@ def run_warpgran(name, device, precision, integrator, steps, warmup, n=None, see
         "rebuilds_per_1000_steps": 1000.0 * (sim.n_builds - builds0) / steps,
         "mean_energy": float(np.mean(sim.mean_energy())),
         "peak_mem_mb": peak_memory_mb(sim.device),
-        # the state the timed run started from, for LAMMPS to start from too (not in --json)
+        "settle_s": settle_s,
+        # the state at the end of the settle (before the warm-up), for LAMMPS to start from too
+        # (not in --json)
         "_settled": settled,
     }
 

@@ -333,8 +333,10 @@ class Simulation:
                 if barrier not in ("fence", "acqrel", "hint"):
                     raise ParameterError(f"GRID_BARRIER = {barrier!r} is invalid: allowed 'acqrel', 'fence', 'hint' "
                                          "(the cluster barrier is GRID_CLUSTER = True)")
-                if (fused == "grid" and self.GRID_CLUSTER and self.device.is_cuda and self.device.arch >= 90
+                if (fused == "grid" and self.GRID_CLUSTER and self.device.is_cuda
+                        and min(self.device.arch, self.device.get_cuda_compile_arch() or 0) >= 90
                         and self.n_blocks <= K.GRID_CLUSTER_MAX):
+                    # (the arch Warp compiles for, too: a PTX target below sm_90 has no clusters)
                     # the launch fits one thread-block cluster: its hardware barrier is the grid's
                     barrier, cluster = "cluster", self.n_blocks
                 if fused == "grid":

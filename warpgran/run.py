@@ -192,6 +192,7 @@ def _simulate(cfg, run_dir: str, stop_after_rows: int | None = None) -> dict:
         wall_before = json.loads(str(ck.get("_extra", "{}")) or "{}").get("wall_s_total")
         step0 = sim.step
         store = RunStore.open(store_path)
+        store.add_later_series()  # a store written before the series added since: they start here
         n_time, n_snap = int(ck["_n_time"]), int(ck["_n_snap"])
         if extend is not None and sim.step % n_every != 0:
             # the old end's row (and snapshot) lie off the row cadence: drop them, so that the
@@ -427,7 +428,8 @@ def _wall_total(before, now: float):
 
 def resumed_run_dir(path: str) -> str:
     """The run directory that ``resume=path`` continues (path may name its run.zarr)."""
-    return path[:-len(STORE)].rstrip("/") if path.rstrip("/").endswith(STORE) else path
+    p = path.rstrip("/")
+    return p[:-len(STORE)].rstrip("/") if p.endswith(STORE) else path
 
 
 def _resume_config(path: str, extend: float | None = None, overrides=()):
@@ -463,6 +465,12 @@ def _resume_config(path: str, extend: float | None = None, overrides=()):
             f"run.t_end={float(extend)}"]
     elif store.attrs.get("status") == "complete":
         raise ParameterError(f"resume = {path!r} is invalid: that run is already complete (extend=T continues it to t = T)")
+    elif t_old != float(cfg.run.t_end):
+        # an extension that was interrupted: the store's t_end is the extended one (its config
+        # keeps the first segment's), as a command-line override so that the scale keeps it
+        cfg.run.t_end = t_old
+        cfg.overrides = [o for o in (cfg.get("overrides") or []) if not o.startswith("run.t_end=")] + [
+            f"run.t_end={t_old}"]
     # the automatic path is the one that wrote the checkpoint (its limits may have moved since):
     # the same path continues the run bit for bit; run.path=... on the command line switches it
     stored_path = (store.attrs.get("physics") or {}).get("path")

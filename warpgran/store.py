@@ -72,7 +72,7 @@ SERIES = {
     "flux": (("replica", "xbin"), "f4"),
 }
 #: series added after store_version 1 was fixed: a store written before lacks them, and
-#: reopening it for writing (resume) adds them with NaN in the rows it already has
+#: resuming it adds them with NaN in the rows it already has (RunStore.add_later_series)
 LATER_SERIES = ("velocity", "flux")
 SNAPSHOT_FIELDS = ("x", "y", "vx", "vy", "omega")
 # per-disk cumulative counters at each snapshot (e.g. who is in the bottom layer, sec. 4.3.3)
@@ -161,13 +161,11 @@ class RunStore:
             raise StoreError(
                 f"{path!r} has store_version {ver!r}; this warpgran reads store_version {STORE_VERSION}"
             )
-        store = cls(g, path)
-        if mode != "r":
-            store._add_later_series()
-        return store
+        return cls(g, path)
 
-    def _add_later_series(self) -> None:
-        """A store written before LATER_SERIES existed: add them, NaN in its rows so far."""
+    def add_later_series(self) -> None:
+        """A store written before LATER_SERIES existed, reopened to go on writing (resume): add
+        them, NaN in its rows so far. (Readers leave the store as it is.)"""
         g = self.group
         sizes = {"replica": int(g.attrs["n_replicas"]), "xbin": int(g["xbin"].shape[0])}
         for name in LATER_SERIES:

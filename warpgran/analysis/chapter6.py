@@ -168,14 +168,17 @@ def fundamental_diagram(run_dir, store_path, cfg, mat) -> dict:
     plt = _plt()
     ds = xr.open_zarr(store_path, consolidated=False)
     reps, res = _classify_all(ds, dict(cfg.experiment.get("params") or {}))
+    if "velocity" not in ds:
+        raise ValueError(f"{store_path} has no velocity series (a store written before session 8): rerun it")
     t = ds["time"].values
     win = t >= float(cfg.run.t_avg_start)
     vel = ds["velocity"].values[win]  # (rows, replica)
     per = {}
     for r, (row, (b, _)) in enumerate(zip(reps, res)):
-        if b in ("accelerated", "stopped"):
+        v = vel[:, r][np.isfinite(vel[:, r])]  # (NaN: rows written before the series existed)
+        if b in ("accelerated", "stopped") or v.size == 0:
             continue
-        per.setdefault(float(row["rho"]), []).append(float(np.mean(vel[:, r])))
+        per.setdefault(float(row["rho"]), []).append(float(np.mean(v)))
     table = [{"rho": rho, "u": float(np.mean(us)), "u_err": float(np.std(us, ddof=1) / np.sqrt(len(us)))
               if len(us) > 1 else float("nan"), "trials": len(us)} for rho, us in sorted(per.items())]
     out = {"table": table, "sin_theta": reps[0]["sin_theta"], "t_avg_start": float(cfg.run.t_avg_start)}
