@@ -241,13 +241,11 @@ def _row(k, n_rep=1, n_bins=4):
     from warpgran.store import SERIES
 
     row = {"time": float(k), "step": k}
-    for name in SERIES:
+    sizes = {"replica": n_rep, "xbin": n_bins}
+    for name, (dims, _) in SERIES.items():
         if name == "step":
             continue
-        shape = {"density": (n_rep, n_bins)}.get(name, (n_rep,) if name in (
-            "energy", "collisions_pp", "collisions_floor", "contact_steps_pp", "contact_steps_floor",
-            "contact_steps_multi", "energy_steps") else ())
-        row[name] = np.full(shape, float(k))
+        row[name] = np.full(tuple(sizes[d] for d in dims), float(k))
     return row
 
 
