@@ -192,3 +192,14 @@ def test_fundamental_diagram_experiment_ci(tmp_path):
     assert [p["rho"] for p in m["table"]] == [0.8, 1.0, 1.25, 1.5] and all(p["trials"] == 2 for p in m["table"])
     assert np.isfinite(m["kinematic_wave_speed_at_1"]) and m["u_at_1"] > 0
     assert (d / "fundamental_diagram.png").stat().st_size > 1000
+
+
+def test_mode_amplitudes_pick_the_wave_and_the_order_parameter_is_their_maximum():
+    from warpgran.analysis.chapter6 import mode_amplitudes
+
+    x = (np.arange(100) + 0.5) / 100
+    rho = 5.0 * (1 + 0.4 * np.cos(2 * np.pi * 3 * x) + 0.1 * np.cos(2 * np.pi * x))  # A_3 = 0.2, A_1 = 0.05
+    a = mode_amplitudes(rho[None, :], k_max=6)
+    assert a.shape == (1, 6)
+    np.testing.assert_allclose(a[0, [0, 2]], [0.05, 0.2], atol=1e-12)
+    assert a[0].argmax() == 2 and order_parameter(rho) == pytest.approx(a.max())

@@ -62,6 +62,17 @@ def order_parameter(density) -> np.ndarray:
     return f[..., 1:].max(axis=-1) / np.maximum(f[..., 0], 1e-300)
 
 
+def mode_amplitudes(density, k_max=8) -> np.ndarray:
+    """A_k = |rho_k| / rho_0 for k = 1 ... k_max over the last axis (bins along x), as a new last
+    axis of length k_max: which wavelength L / k carries the density's modulation (the order
+    parameter is their maximum over every k). On a long slope the dominant k falls as
+    clusters merge (docs/results.md, L = 4008)."""
+    rho = np.asarray(density, float)
+    f = np.abs(np.fft.rfft(rho, axis=-1))
+    k_max = min(int(k_max), f.shape[-1] - 1)
+    return f[..., 1:k_max + 1] / np.maximum(f[..., :1], 1e-300)
+
+
 def onset_time(time, a, threshold=None, baseline=0.05, late=0.25, hold=5):
     """(onset time, threshold): the first time the order parameter A(t) stays above the
     threshold for ``hold`` rows (None if never).
