@@ -34,8 +34,9 @@ def main(argv=None):
     t, rho = t[:n], rho[:n]
     amp = mode_amplitudes(rho, a.k_max)
     w = max(1, a.smooth)
-    kernel = np.ones(w) / w
-    sm = np.stack([np.convolve(amp[:, k], kernel, mode="same") for k in range(amp.shape[1])], axis=1)
+    kernel = np.ones(w)
+    norm = np.convolve(np.ones(amp.shape[0]), kernel, mode="same")  # (fewer rows at the ends)
+    sm = np.stack([np.convolve(amp[:, k], kernel, mode="same") / norm for k in range(amp.shape[1])], axis=1)
     L = float(g.attrs["L"])
     print(f"{'t':>7}  " + " ".join(f"k={k + 1:<3}" for k in range(amp.shape[1])) + "  dominant k (wavelength)")
     for tt in np.arange(0.0, t[-1] + 1e-9, a.every):
