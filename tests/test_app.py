@@ -291,6 +291,21 @@ def test_scale_refines_a_group_choice_and_command_line_values_win():
     assert cfg.run.t_end == 7.0 and cfg.integrator.name == "ab2"
 
 
+def test_a_list_on_the_command_line_wins_over_the_scale_and_bad_lists_stop_clearly():
+    """scenario.rho_values given on the command line is the run's, not the scale's (a list was
+    once taken for a group choice and the scale's silently replaced it); an empty or non-numeric
+    list stops with its name."""
+    from warpgran.config import replica_table
+
+    cfg = apply_scale(registry.compose("fundamental_diagram", ["scale=ci", "scenario.rho_values=[0.9,1.1]"]))
+    assert sorted({r["rho"] for r in replica_table(cfg)}) == [0.9, 1.1]
+    for bad, match in (("[]", r"scenario.rho_values = \[\] is invalid: allowed a non-empty list of numbers"),
+                       ("[0.8,abc]", r"scenario.rho_values = \[0.8, 'abc'\] is invalid: allowed a list of numbers")):
+        cfg = apply_scale(registry.compose("fundamental_diagram", ["scale=ci", f"scenario.rho_values={bad}"]))
+        with pytest.raises(ParameterError, match=match):
+            replica_table(cfg)
+
+
 def test_resume_settings_whitelist(tmp_path):
     """resume= refuses a changed physics key also when spelt +resume=, accepts the stored
     values repeated (the original command line), and keeps the path that wrote the checkpoint."""

@@ -203,9 +203,9 @@ def apply_scale(cfg) -> Any:
         if "=" not in item or key.startswith("hydra"):
             continue
         value = OmegaConf.select(cfg, key)
-        # value overrides (run.t_end=5) win; a group choice (+experiment=x, integrator=ab2)
-        # selected a whole node, which the scale then refines
-        if value is not None and not OmegaConf.is_config(value):
+        # value overrides (run.t_end=5, scenario.rho_values=[0.8,1.0]: lists too) win; a group
+        # choice (+experiment=x, integrator=ab2) selected a whole node, which the scale refines
+        if value is not None and not OmegaConf.is_dict(value):
             OmegaConf.update(merged, key, value, merge=False)
     return merged
 
@@ -266,8 +266,22 @@ def replica_table(cfg) -> list[dict]:
     scenario.sin_theta_values x scenario.rho_values, each point with run.replicas trials of seeds
     seed, seed + 1, ... (the phase diagram's batch); otherwise run.replicas copies."""
     sc, run = cfg.scenario, cfg.run
-    thetas = list(sc.sin_theta_values) if sc.get("sin_theta_values") else [sc.sin_theta]
-    rhos = list(sc.rho_values) if sc.get("rho_values") else [sc.rho]
+
+    def values(name, single):
+        given = sc.get(name)
+        if given is None:
+            return [sc.get(single)]
+        vals = list(given)
+        if not vals:
+            raise ParameterError(f"scenario.{name} = [] is invalid: allowed a non-empty list of numbers "
+                                 f"(or null: scenario.{single} alone)")
+        try:
+            return [float(v) for v in vals]
+        except (TypeError, ValueError):
+            raise ParameterError(f"scenario.{name} = {vals} is invalid: allowed a list of numbers") from None
+
+    thetas = values("sin_theta_values", "sin_theta")
+    rhos = values("rho_values", "rho")
     rows = []
     for st in thetas:
         for rho in rhos:
