@@ -15,7 +15,7 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."
 import numpy as np
 import zarr
 
-from warpgran.analysis.chapter6 import mode_amplitudes
+from warpgran.analysis.chapter6 import mode_amplitudes, running_mean
 
 
 def main(argv=None):
@@ -34,9 +34,7 @@ def main(argv=None):
     t, rho = t[:n], rho[:n]
     amp = mode_amplitudes(rho, a.k_max)
     w = max(1, a.smooth)
-    kernel = np.ones(w)
-    norm = np.convolve(np.ones(amp.shape[0]), kernel, mode="same")  # (fewer rows at the ends)
-    sm = np.stack([np.convolve(amp[:, k], kernel, mode="same") / norm for k in range(amp.shape[1])], axis=1)
+    sm = np.stack([running_mean(amp[:, k], w) for k in range(amp.shape[1])], axis=1)
     L = float(g.attrs["L"])
     print(f"{'t':>7}  " + " ".join(f"k={k + 1:<3}" for k in range(amp.shape[1])) + "  dominant k (wavelength)")
     for tt in np.arange(0.0, t[-1] + 1e-9, a.every):

@@ -27,7 +27,7 @@ import numpy as np
 import zarr
 from scipy import stats
 
-from warpgran.analysis.chapter6 import order_parameter, phase_speed
+from warpgran.analysis.chapter6 import order_parameter, phase_speed, running_mean
 
 WAIT, ONSET, SMOOTH = 0.15, 0.3, 25
 LATE = 300.0  # a cluster "lasts" if the smoothed A averages above ONSET over the run's last LATE time units
@@ -35,8 +35,7 @@ LATE = 300.0  # a cluster "lasts" if the smoothed A averages above ONSET over th
 
 def smooth(a, w=SMOOTH):
     """Running mean over w rows (over the rows there are, at the ends)."""
-    k = np.ones(w)
-    return np.convolve(a, k, mode="same") / np.convolve(np.ones_like(a), k, mode="same")
+    return running_mean(a, w)
 
 
 def first_time(t, a, level, t_min=100.0):

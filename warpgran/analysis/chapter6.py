@@ -57,9 +57,16 @@ def majority(labels) -> str:
 
 def order_parameter(density) -> np.ndarray:
     """A = max_{k>=1} |rho_k| / rho_0 over the last axis (bins along x); any leading axes."""
-    rho = np.asarray(density, float)
-    f = np.abs(np.fft.rfft(rho, axis=-1))
-    return f[..., 1:].max(axis=-1) / np.maximum(f[..., 0], 1e-300)
+    n_bins = np.shape(density)[-1]
+    return mode_amplitudes(density, k_max=n_bins).max(axis=-1)
+
+
+def running_mean(a, w: int) -> np.ndarray:
+    """Mean over w rows centred on each row of a 1-D series (over the rows there are, at the
+    ends)."""
+    k = np.ones(max(1, int(w)))
+    a = np.asarray(a, float)
+    return np.convolve(a, k, mode="same") / np.convolve(np.ones_like(a), k, mode="same")
 
 
 def mode_amplitudes(density, k_max=8) -> np.ndarray:
