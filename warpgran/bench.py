@@ -4,6 +4,7 @@
                              [--precision float64|float32] [--integrator gear3] [--json FILE]
                              [--path auto|graph|fused ...] [--block B]
                              [--fused auto|lane|loop|grid ...] [--fused-block 32 64 ...]
+                             [--settle T] [--skin 0.3 0.6 ...]
                              [--lammps] [--lammps-np 1 2] [--cold]
                              [--event-driven [--ed-kn 1.6e6 1e8]]
 
@@ -13,7 +14,9 @@ Scenes (issue 4):
   phase_batch  1000 replicas of the phase-diagram system (L = 20.04, rho = 1.0) in one batch
   dense_pack   a polydisperse dense gas of 1e6 disks (GPU scale; --n to shrink it)
 
-Every scene starts from its initial condition, runs ``--warmup`` steps untimed (compile, graph
+Every scene starts from its initial condition (or, with ``--settle T``, from the state its own
+run reaches at t = T: a developed flow, which rebuilds its lists several times more often than
+the first time units from rest; each configuration settles anew), runs ``--warmup`` steps untimed (compile, graph
 capture, the first rebuilds; rounded up to whole ``--block``s plus the timed run's remainder,
 so that the timed steps only replay captured graphs) and then ``--steps`` timed steps. ``particle_steps_per_s`` counts
 flowing disks only (floor disks are not particles here; LAMMPS' floor atoms are not counted
