@@ -334,6 +334,7 @@ def clustering(run_dir, store_path, cfg, mat) -> dict:
                 "onset_time": t_on, "onset_threshold": thr})
     out = _batch_onsets(out, onsets, t, a_all)
     out.update(_kinematics(ds, t, a_all, onsets, run_dir, plt))
+    out.update(_linear_stage(t, dens, ds["xbin"].values, float(ds.attrs["L"])))
     # snapshots at the thesis' times (t = 0, 1500, 5000), scaled to this run's length
     snap_t = ds["snap_time"].values if "snap_time" in ds else np.zeros(0)
     if snap_t.size == 0:
@@ -411,6 +412,35 @@ def _kinematics(ds, t, a_all, onsets, run_dir, plt) -> dict:
     fig.savefig(os.path.join(run_dir, "cluster_flux.png"), dpi=120)
     plt.close(fig)
     return out
+
+
+#: the linear stage's growth rate needs a batch of at least this many replicas; its window
+#: starts at LINEAR_T0 (after the start-up transient, or at a tenth of a shorter run) and ends
+#: where the replicas' mean power of the strongest mode passes LINEAR_P_MAX (rms A = 0.2)
+LINEAR_MIN_REPLICAS = 4
+LINEAR_T0 = 300.0
+LINEAR_P_MAX = 0.04
+
+
+def _linear_stage(t, dens, xbin, L) -> dict:
+    """The uniform flow's linear instability from a batch of seeds
+    (warpgran.analysis.dispersion, docs/results.md): the growth rate of the k = 1 mode's
+    ensemble-mean power and its phase speed (median over replicas) while the modulation is
+    small. Empty for fewer than LINEAR_MIN_REPLICAS replicas or a window of fewer than 5 rows."""
+    from .dispersion import ensemble_growth_rate, mode_power
+
+    if dens.shape[1] < LINEAR_MIN_REPLICAS or dens.shape[-1] < 3:
+        return {}
+    t0 = min(LINEAR_T0, 0.1 * float(t[-1]))
+    try:
+        end = ensemble_growth_rate(t, (order_parameter(dens) ** 2).T, t0, p_max=LINEAR_P_MAX)["t1"]
+        g = ensemble_growth_rate(t, mode_power(dens, 1).T, t0, p_max=LINEAR_P_MAX, t1_max=end)
+    except ValueError:
+        return {}
+    c = [phase_speed(t, dens[:, r], xbin, L, g["t0"], g["t1"]) for r in range(dens.shape[1])]
+    return {"linear_growth_rate": g["sigma"], "linear_growth_rate_err": g["sigma_err"],
+            "linear_window": [g["t0"], g["t1"]], "linear_wave_speed": float(np.nanmedian(c)),
+            "linear_replicas": g["replicas"]}
 
 
 #: fixed threshold of A(t) for comparing the onsets of a batch (uniform flow: A ~ 0.06 at

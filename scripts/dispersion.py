@@ -1,0 +1,126 @@
+"""The uniform flow's growth rate and wave speed against wavelength, and a Payne-Whitham fit
+(warpgran.analysis.dispersion; docs/results.md, session 9).
+
+    python scripts/dispersion.py STORE [STORE ...] [--t0 300] [--p-max 0.04] [--min-wavelength 450]
+                                 [--u0 3.36] [--dqdrho 2.15] [--out docs/img/dispersion.png]
+
+Stores (clustering runs' ``run.zarr``, one scene at several lengths L) are grouped by L. For
+each L and each mode m whose wavelength L / m is at least ``--min-wavelength``: the growth rate
+sigma of the replicas' mean power of mode m from ``--t0`` until that mean passes ``--p-max``
+(ensemble_growth_rate, bootstrap error over replicas), and the mode's phase speed over the same
+window (chapter6.phase_speed per replica: median, and the standard error of the mean). Then the
+Payne-Whitham model's tau, c0 and nu fitted to all of them with u0 and dq/drho fixed (the
+fundamental diagram's, at rho = 1 and sin theta = 0.45 by default: docs/results.md).
+"""
+
+import argparse
+import os
+import sys
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))  # run from a checkout
+
+import numpy as np
+import zarr
+
+from warpgran.analysis import dispersion as D
+from warpgran.analysis.chapter6 import order_parameter, phase_speed
+
+
+def load(store):
+    g = zarr.open_group(store, mode="r")
+    return (float(g.attrs["L"]), np.asarray(g["time"], float), np.asarray(g["density"], float),
+            np.asarray(g["xbin"], float))
+
+
+def measure(groups, t0, p_max, min_wavelength, t1_max=None):
+    rows = []
+    for L in sorted(groups):
+        runs = groups[L]
+        n = min(r[0].size for r in runs)
+        t = runs[0][0][:n]
+        dens = np.concatenate([r[1][:n] for r in runs], axis=1)  # (rows, replicas, bins)
+        xbin = runs[0][2]
+        # the linear stage ends for every mode when the strongest one leaves it: after that the
+        # saturated modes drive the others (the order parameter's mean power passes p_max)
+        p_all = (order_parameter(dens) ** 2).T
+        end = D.ensemble_growth_rate(t, p_all, t0, p_max=p_max, t1_max=t1_max)["t1"]
+        for m in range(1, int(L // min_wavelength) + 1):
+            p = D.mode_power(dens, m).T  # (replicas, rows)
+            try:
+                g = D.ensemble_growth_rate(t, p, t0, p_max=p_max, t1_max=end)
+            except ValueError as e:
+                print(f"# L = {L:g}, m = {m}: {e}")
+                continue
+            c = np.array([phase_speed(t, dens[:, r, :], xbin, L, g["t0"], g["t1"], k=m) for r in range(dens.shape[1])])
+            c = c[np.isfinite(c)]
+            rows.append({"L": L, "m": m, "wavelength": L / m, "k": 2 * np.pi * m / L, **g,
+                         "speed": float(np.median(c)), "speed_err": float(1.2533 * np.std(c, ddof=1) / np.sqrt(c.size))})
+    return rows
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("stores", nargs="+")
+    ap.add_argument("--t0", type=float, default=300.0, help="the window's start (after the start-up transient)")
+    ap.add_argument("--t1-max", type=float, default=None, help="the window's latest end")
+    ap.add_argument("--p-max", type=float, default=0.04, help="the window ends where the mean power passes this")
+    ap.add_argument("--min-wavelength", type=float, default=450.0)
+    ap.add_argument("--u0", type=float, default=3.36, help="the uniform flow's mean velocity")
+    ap.add_argument("--dqdrho", type=float, default=2.15, help="the kinematic wave speed dq/drho")
+    ap.add_argument("--min-replicas", type=int, default=4, help="fit only the lengths with this many replicas")
+    ap.add_argument("--out", default=None, help="write the figure here")
+    a = ap.parse_args(argv)
+    groups = {}
+    for s in a.stores:
+        L, t, rho, xb = load(s)
+        groups.setdefault(round(L, 2), []).append((t, rho, xb))
+    rows = measure(groups, a.t0, a.p_max, a.min_wavelength, a.t1_max)
+    print("| L | m | wavelength | replicas | window | sigma (ensemble power) | phase speed |")
+    print("|---|---|---|---|---|---|---|")
+    for r in rows:
+        print(f"| {r['L']:g} | {r['m']} | {r['wavelength']:.0f} | {r['replicas']} | {r['t0']:.0f}-{r['t1']:.0f} | "
+              f"{r['sigma']:.2e} +- {r['sigma_err']:.1e} | {r['speed']:.2f} +- {r['speed_err']:.2f} |")
+    print(f"# the fit takes the rows of >= {a.min_replicas} replicas")
+    rows = [r for r in rows if r["replicas"] >= a.min_replicas]
+    k = np.array([r["k"] for r in rows])
+    se = np.array([max(r["sigma_err"], 1e-4) for r in rows])
+    ce = np.array([max(r["speed_err"], 0.02) for r in rows])
+    fit = D.fit_payne_whitham(k, [r["sigma"] for r in rows], se, [r["speed"] for r in rows], ce, a.u0,
+                              a.dqdrho - a.u0)
+    print(f"# Payne-Whitham, u0 = {a.u0}, dq/drho = {a.dqdrho} (c_K = {a.dqdrho - a.u0:.2f}): tau = {fit['tau']:.3g}, "
+          f"c0 = {fit['c0']:.3g}, nu = {fit['nu']:.3g}, chi2/dof = {fit['chi2_per_dof']:.2f} ({fit['dof']} dof)")
+    for r, g, c in zip(rows, fit["sigma_model"], fit["speed_model"]):
+        print(f"#   wavelength {r['wavelength']:6.0f}: sigma {r['sigma']:.2e} (model {g:.2e}), speed {r['speed']:.2f} (model {c:.2f})")
+    if a.out:
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+        fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(9, 3.6))
+        lam = np.array([r["wavelength"] for r in rows])
+        ax1.errorbar(lam, [r["sigma"] for r in rows], yerr=se, fmt="o", label="simulation (ensemble power)")
+        ax2.errorbar(lam, [r["speed"] for r in rows], yerr=ce, fmt="o", label="simulation")
+        lk = np.geomspace(max(100.0, lam.min() * 0.7), lam.max() * 3, 200)
+        g, c = D.payne_whitham_mode(2 * np.pi / lk, a.u0, a.dqdrho - a.u0, fit["tau"], fit["c0"], fit["nu"])
+        ax1.plot(lk, g, "-", label=f"Payne-Whitham fit (chi2/dof {fit['chi2_per_dof']:.1f})")
+        ax2.plot(lk, c, "-", label="Payne-Whitham fit")
+        ax2.axhline(a.dqdrho, ls=":", c="k", label="dq/drho (uniform flows)")
+        ax2.axhline(a.u0, ls="--", c="gray", label="u0")
+        ax1.axhline(0, c="k", lw=0.5)
+        from matplotlib.ticker import NullFormatter, ScalarFormatter
+        for ax in (ax1, ax2):
+            ax.set_xscale("log")
+            ax.set_xticks([500, 1000, 2000, 4000])
+            ax.xaxis.set_major_formatter(ScalarFormatter())
+            ax.xaxis.set_minor_formatter(NullFormatter())
+            ax.set_xlabel("wavelength L / m")
+            ax.legend(fontsize=7)
+        ax1.set_ylabel("growth rate sigma")
+        ax2.set_ylabel("phase speed")
+        fig.tight_layout()
+        fig.savefig(a.out, dpi=120)
+        print(f"# figure: {a.out}")
+    return rows, fit
+
+
+if __name__ == "__main__":
+    main()

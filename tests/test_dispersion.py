@@ -1,0 +1,151 @@
+"""The uniform flow's linear-instability analysis (warpgran.analysis.dispersion): the model's
+dispersion relation against its closed-form limits, and the estimators on synthetic data with
+known answers."""
+
+import numpy as np
+import pytest
+
+from warpgran.analysis import dispersion as D
+
+
+def test_mode_power_of_a_cosine_is_a_quarter_of_its_squared_amplitude():
+    x = (np.arange(200) + 0.5) / 200
+    for m, eps in ((1, 0.3), (3, 0.05)):
+        rho = 1.0 + eps * np.cos(2 * np.pi * m * x + 0.7)
+        assert D.mode_power(rho, m) == pytest.approx(eps * eps / 4, rel=1e-12)
+        assert D.mode_power(rho, m + 1) < 1e-25
+    with pytest.raises(ValueError, match="m = 0"):
+        D.mode_power(rho, 0)
+
+
+def test_roots_solve_the_dispersion_relation():
+    k = np.geomspace(1e-4, 0.1, 9)
+    u0, ck, tau, c0, nu = 3.36, -1.21, 185.0, 0.47, 44.0
+    s = D.payne_whitham_roots(k, u0, ck, tau, c0, nu)
+    poly = s * s + s * (1 / tau + nu * k * k) + 1j * k * ck / tau + (k * c0) ** 2
+    assert np.abs(poly).max() < 1e-14
+    assert np.all(s[0].real >= s[1].real)
+
+
+def test_long_waves_are_the_kinematic_wave_with_whithams_growth():
+    """k -> 0: s = -i k c_K + tau k^2 (c_K^2 - c0^2) + O(k^3): the wave travels at dq/drho =
+    u0 + c_K and grows if |c_K| > c0 (Whitham's criterion)."""
+    u0, ck, tau, c0 = 3.36, -1.21, 50.0, 0.5
+    k = np.array([1e-5, 3e-5])
+    g, c = D.payne_whitham_mode(k, u0, ck, tau, c0, nu=0.0)
+    assert c == pytest.approx(u0 + ck, abs=1e-3)
+    assert g == pytest.approx(tau * k * k * (ck * ck - c0 * c0), rel=2e-3)
+    g_stable, _ = D.payne_whitham_mode(k, u0, -0.3, tau, c0, nu=0.0)  # |c_K| < c0: stable
+    assert np.all(g_stable < 0)
+
+
+def test_without_relaxation_the_modes_are_neutral_sound_waves():
+    """tau -> inf, nu = 0: s = +- i k c0, phase speeds u0 -+ c0."""
+    u0, c0 = 3.36, 0.47
+    k = np.array([0.002, 0.01, 0.05])
+    s = D.payne_whitham_roots(k, u0, -1.2, 1e14, c0, 0.0)
+    assert np.abs(s.real).max() < 1e-10
+    speeds = np.sort(u0 - s.imag / k, axis=0)
+    assert speeds[0] == pytest.approx(u0 - c0, rel=1e-8)
+    assert speeds[1] == pytest.approx(u0 + c0, rel=1e-8)
+
+
+def test_ensemble_growth_rate_recovers_a_known_rate_from_noisy_replicas():
+    rng = np.random.default_rng(3)
+    t = np.arange(0.0, 3000.0, 1.0)
+    sigma = 2.5e-3
+    n = 24
+    # each replica: a complex amplitude whose modulus starts random (Rayleigh) and grows at sigma,
+    # times multiplicative noise; the ensemble mean of |a|^2 grows as exp(2 sigma t)
+    a0 = 1e-2 * np.abs(rng.normal(size=n) + 1j * rng.normal(size=n))
+    p = (a0[:, None] ** 2) * np.exp(2 * sigma * t)[None, :] * np.exp(0.3 * rng.normal(size=(n, t.size)))
+    out = D.ensemble_growth_rate(t, p, t0=300.0, p_max=0.04)
+    assert out["sigma"] == pytest.approx(sigma, rel=0.05)
+    assert 0 < out["sigma_err"] < 0.2 * sigma
+    assert out["t0"] == 300.0 and out["t1"] < 3000.0  # stopped where the mean passed 0.04
+    assert p.mean(axis=0)[int(out["t1"])] > 0.04
+    with pytest.raises(ValueError, match="at least 5"):
+        D.ensemble_growth_rate(t, p, t0=2998.0)
+
+
+def test_fit_recovers_the_model_parameters_from_its_own_modes():
+    u0, ck = 3.36, -1.21
+    true = dict(tau=150.0, c0=0.5, nu=30.0)
+    k = 2 * np.pi / np.array([500.0, 560, 600, 750, 1000, 1500, 2000])
+    g, c = D.payne_whitham_mode(k, u0, ck, **true)
+    fit = D.fit_payne_whitham(k, g, np.full(k.size, 1e-5), c, np.full(k.size, 1e-3), u0, ck)
+    assert fit["chi2_per_dof"] < 1e-6
+    for key, v in true.items():
+        assert fit[key] == pytest.approx(v, rel=1e-3)
+    assert fit["whitham_unstable"]
+
+
+def test_bad_model_parameters_are_named():
+    with pytest.raises(ValueError, match="tau = -1"):
+        D.payne_whitham_roots([0.01], 3.0, -1.0, -1.0, 0.5)
+
+
+def test_the_script_measures_rates_and_speeds_of_synthetic_stores(tmp_path, capsys):
+    """scripts/dispersion.py on two synthetic stores (L = 600 and 1200, 6 replicas each, random
+    phases): the k = 1 waves grow at the model's rates and travel at its speeds, and the script
+    measures both."""
+    import importlib.util
+    import pathlib
+
+    import zarr
+
+    script = pathlib.Path(__file__).resolve().parents[1] / "scripts" / "dispersion.py"
+    spec = importlib.util.spec_from_file_location("dispersion_script", script)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    u0, ck, true = 3.36, -1.21, dict(tau=150.0, c0=0.5, nu=30.0)
+    rng = np.random.default_rng(1)
+    t = np.arange(0.0, 1500.0, 1.0)
+    stores = []
+    for L in (600.0, 1200.0):
+        (g_true,), (c_true,) = D.payne_whitham_mode([2 * np.pi / L], u0, ck, **true)
+        x = (np.arange(60) + 0.5) * L / 60
+        reps = []
+        for r in range(6):
+            a0, ph = 0.01 * (1 + 0.2 * rng.random()), 2 * np.pi * rng.random()
+            amp = a0 * np.exp(g_true * t)
+            reps.append(1.0 + 2 * amp[:, None] * np.cos(2 * np.pi * (x[None, :] - c_true * t[:, None]) / L + ph))
+        path = tmp_path / f"L{L:g}" / "run.zarr"
+        grp = zarr.open_group(str(path), mode="w")
+        grp.create_array("density", data=np.stack(reps, axis=1))
+        grp.create_array("time", data=t)
+        grp.create_array("xbin", data=x)
+        grp.attrs["L"] = L
+        stores.append(str(path))
+    rows, fit = mod.main(stores + ["--t0", "100", "--min-wavelength", "500", "--u0", str(u0), "--dqdrho", str(u0 + ck),
+                                   "--out", str(tmp_path / "d.png")])
+    assert [r["m"] for r in rows] == [1, 1, 2]  # L = 1200 also holds wavelength 600 (no wave there: rows[2] is noise)
+    for r in rows[:2]:
+        (g_true,), (c_true,) = D.payne_whitham_mode([r["k"]], u0, ck, **true)
+        assert r["sigma"] == pytest.approx(g_true, rel=1e-6)
+        assert r["speed"] == pytest.approx(c_true, rel=1e-6)
+    assert (tmp_path / "d.png").stat().st_size > 1000
+    assert "Payne-Whitham" in capsys.readouterr().out
+
+
+def test_the_clustering_analysis_reports_the_linear_stage_of_a_batch():
+    """chapter6's clustering analysis adds the k = 1 mode's linear growth rate and wave speed
+    for a batch of >= 4 seeds (none for fewer)."""
+    from warpgran.analysis.chapter6 import _linear_stage
+
+    rng = np.random.default_rng(2)
+    t = np.arange(0.0, 2000.0, 1.0)
+    L, sigma, c = 1002.0, 2.5e-3, 2.7
+    x = (np.arange(100) + 0.5) * L / 100
+    amp = 0.005 * np.exp(sigma * t)
+    reps = [1.0 + 2 * amp[:, None] * np.cos(2 * np.pi * (x[None, :] - c * t[:, None]) / L + 2 * np.pi * rng.random())
+            for _ in range(5)]
+    dens = np.stack(reps, axis=1)  # (time, replica, xbin)
+    out = _linear_stage(t, dens, x, L)
+    assert out["linear_growth_rate"] == pytest.approx(sigma, rel=1e-6)
+    assert out["linear_wave_speed"] == pytest.approx(c, rel=1e-6)
+    assert out["linear_window"][0] == pytest.approx(200.0, abs=0.2)  # a tenth of this run (t = 0 ... 1999)
+    # the window ends where the mean power passes 0.04 (rms A = 0.2): A = 0.005 e^{sigma t}
+    assert out["linear_window"][1] == pytest.approx(np.log(0.2 / 0.005) / sigma, abs=1.5)
+    assert out["linear_replicas"] == 5
+    assert _linear_stage(t, dens[:, :3], x, L) == {}

@@ -1,0 +1,127 @@
+"""The uniform flow's linear instability, measured and set beside a continuum model (beyond the
+thesis: section 6.3 shows that the uniform flow at rho = 1, sin theta = 0.45 clusters, and
+that "the instability becomes weaker for smaller system sizes"; chapter 5's continuum
+description is of steady profiles, not of this instability).
+
+Measured: the growth rate sigma and the phase speed of the m-th density mode while it is still
+small. For each replica the m-th Fourier mode of the density along the slope,
+rho_m(t) = sum_x rho(x, t) exp(-2 pi i m x / L), gives the power P_m = |rho_m|^2 / |rho_0|^2.
+A linear instability makes the ensemble mean <P_m>(t) grow as exp(2 sigma t) once it stands
+above the noise, whatever each seed's phase and start; averaging the power over replicas
+(not the amplitude A_m = sqrt(P_m) over seeds, nor a threshold's crossing time) is what makes
+the rate a linear-theory quantity.
+
+Model: a Payne-Whitham-type (relaxation) continuum for the depth-averaged density rho and
+velocity u along the slope,
+
+    rho_t + (rho u)_x = 0
+    u_t + u u_x = (U(rho) - u) / tau - (c0^2 / rho) rho_x + nu u_xx,
+
+with U(rho) the uniform flows' velocity (the fundamental diagram), tau a relaxation time, c0 a
+"sound" speed and nu a viscosity. Perturbations exp(i k x + lambda t) about (rho0, U(rho0)) give,
+with s = lambda + i k u0 (the rate seen moving with the flow) and c_K = rho0 U'(rho0) (the
+kinematic speed relative to the flow, so dq/drho = u0 + c_K),
+
+    s^2 + s (1 / tau + nu k^2) + i k c_K / tau + k^2 c0^2 = 0.
+
+For k -> 0: s = -i k c_K + tau k^2 (c_K^2 - c0^2) + O(k^3), the kinematic wave of Lighthill and
+Whitham at dq/drho, unstable if |c_K| > c0 (Whitham's criterion). Without relaxation
+(tau -> inf, nu = 0): s = +- i k c0, neutral sound waves at u0 -+ c0. The phase speed of a mode
+is u0 - Im(s) / k, its growth rate Re(s).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def mode_power(density, m: int = 1) -> np.ndarray:
+    """P_m = |rho_m|^2 / |rho_0|^2 of the m-th Fourier mode over the last axis (bins along x)."""
+    f = np.fft.rfft(np.asarray(density, float), axis=-1)
+    if not 1 <= int(m) < f.shape[-1]:
+        raise ValueError(f"m = {m}: allowed 1 ... {f.shape[-1] - 1} for {np.shape(density)[-1]} bins")
+    return np.abs(f[..., int(m)]) ** 2 / np.maximum(np.abs(f[..., 0]) ** 2, 1e-300)
+
+
+def ensemble_growth_rate(time, power, t0: float, p_max: float = 0.04, t1_max: float | None = None,
+                         n_boot: int = 200, seed: int = 0) -> dict:
+    """The linear growth rate sigma of a mode from its power in many replicas.
+
+    ``power``: (replicas, rows) of P_m(t) (:func:`mode_power`), rows at ``time``. The ensemble
+    mean <P>(t) is fitted by ln <P> = 2 sigma t + const over t0 <= t <= t1, where t1 is the
+    first time after t0 that <P> exceeds ``p_max`` (default 0.04: an rms amplitude of 0.2,
+    below the clustered state's A ~ 0.5) or ``t1_max``, whichever comes first. The standard
+    error is the spread of sigma over ``n_boot`` resamplings of the replicas (with
+    replacement; each keeps the window of the full ensemble). Returns sigma, its error, the
+    window and the number of replicas."""
+    t = np.asarray(time, float)
+    p = np.atleast_2d(np.asarray(power, float))
+    if p.shape[-1] != t.size:
+        raise ValueError(f"power has {p.shape[-1]} rows, time {t.size}")
+    if p_max <= 0:
+        raise ValueError(f"p_max = {p_max}: allowed > 0")
+    mean = p.mean(axis=0)
+    end = t[-1] if t1_max is None else min(float(t1_max), t[-1])
+    above = np.flatnonzero((t > t0) & (mean > p_max))
+    t1 = min(end, float(t[above[0]])) if above.size else end
+    sel = (t >= t0) & (t <= t1)
+    if sel.sum() < 5:
+        raise ValueError(f"window t = {t0:g} ... {t1:g} holds {int(sel.sum())} rows: at least 5 are needed")
+
+    def rate(pm):
+        return 0.5 * float(np.polyfit(t[sel], np.log(np.maximum(pm[sel], 1e-300)), 1)[0])
+
+    sigma = rate(mean)
+    rng = np.random.default_rng(seed)
+    n = p.shape[0]
+    boot = [rate(p[rng.integers(0, n, n)].mean(axis=0)) for _ in range(int(n_boot))] if n > 1 else []
+    err = float(np.std(boot, ddof=1)) if len(boot) > 1 else float("nan")
+    return {"sigma": sigma, "sigma_err": err, "t0": float(t0), "t1": float(t1), "replicas": int(n)}
+
+
+def payne_whitham_roots(k, u0: float, c_kin: float, tau: float, c0: float, nu: float = 0.0):
+    """Both roots s of the dispersion relation above (module docstring) at wave numbers k > 0:
+    an array (2, len(k)) of complex s, the least stable first. ``c_kin`` = c_K = rho0 U'(rho0),
+    the kinematic speed relative to the flow (dq/drho - u0; negative where u falls with rho)."""
+    k = np.atleast_1d(np.asarray(k, float))
+    if tau <= 0 or c0 < 0 or nu < 0:
+        raise ValueError(f"tau = {tau}, c0 = {c0}, nu = {nu}: allowed tau > 0, c0 >= 0, nu >= 0")
+    b = 1.0 / tau + nu * k * k
+    c = 1j * k * c_kin / tau + (k * c0) ** 2
+    d = np.sqrt(b * b - 4.0 * c + 0j)
+    s = np.stack([0.5 * (-b + d), 0.5 * (-b - d)])
+    order = np.argsort(-s.real, axis=0)
+    return np.take_along_axis(s, order, axis=0)
+
+
+def payne_whitham_mode(k, u0: float, c_kin: float, tau: float, c0: float, nu: float = 0.0):
+    """(growth rate Re s, phase speed u0 - Im s / k) of the least stable root at each k."""
+    k = np.atleast_1d(np.asarray(k, float))
+    s = payne_whitham_roots(k, u0, c_kin, tau, c0, nu)[0]
+    return s.real, u0 - s.imag / k
+
+
+def fit_payne_whitham(k, sigma, sigma_err, speed, speed_err, u0: float, c_kin: float,
+                      starts=None) -> dict:
+    """Least-squares tau, c0, nu of :func:`payne_whitham_mode` to measured growth rates and
+    phase speeds at wave numbers k (errors weight the residuals), with u0 and c_K fixed (the
+    fundamental diagram's). Several starts (log-spaced); returns the best, its chi^2 per degree
+    of freedom and the model at the data's k."""
+    from scipy.optimize import least_squares
+
+    k = np.asarray(k, float)
+    sigma, speed = np.asarray(sigma, float), np.asarray(speed, float)
+    se, ce = np.asarray(sigma_err, float), np.asarray(speed_err, float)
+
+    def res(p):
+        g, c = payne_whitham_mode(k, u0, c_kin, *np.exp(p))
+        return np.concatenate([(g - sigma) / se, (c - speed) / ce])
+
+    starts = starts or [(t, c, n) for t in (10.0, 100.0, 1000.0, 1e4) for c in (0.2, 0.5, 1.0) for n in (1.0, 10.0, 100.0)]
+    best = min((least_squares(res, np.log(s0)) for s0 in starts), key=lambda r: r.cost)
+    tau, c0, nu = (float(v) for v in np.exp(best.x))
+    dof = max(1, 2 * k.size - 3)
+    g, c = payne_whitham_mode(k, u0, c_kin, tau, c0, nu)
+    return {"tau": tau, "c0": c0, "nu": nu, "chi2_per_dof": float(2.0 * best.cost / dof), "dof": dof,
+            "sigma_model": g.tolist(), "speed_model": c.tolist(),
+            "whitham_unstable": bool(abs(c_kin) > c0)}
