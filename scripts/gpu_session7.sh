@@ -16,6 +16,7 @@
 #                grid block (CLPATH is set from the benchmark)
 #   MODE=settle  session 8: the long slope from a developed flow (bench --settle), the skin's
 #                trade on the grid kernel, the graph path beside it
+#   MODE=floor   session 9: scripts/step_floor.py (then MODE2)
 #   MODE=ab      this tree's kernels against older copies' (AB_TREES="ab_old .": untracked
 #                directories, each with its warpgran/), the small scenes and dense_pack, twice,
 #                the GPU checks between
@@ -99,6 +100,12 @@ if [ "$MODE" = ab ]; then
     for t in $AB_TREES; do echo "== $t"; ab_bench $t $(basename $(cd $t && pwd))_2; echo "$t: $SECONDS s"; done
   fi
   echo "ab: $SECONDS s"
+  MODE=${MODE2:-none}
+fi
+if [ "$MODE" = floor ]; then
+  # session 9: the least a grid-kernel step can cost (barrier, publish, partners' reads, math)
+  python scripts/step_floor.py 2>&1 | tee $S/step_floor.txt
+  echo "floor: $SECONDS s"
   MODE=${MODE2:-none}
 fi
 if [ "$MODE" = settle ]; then
