@@ -2,15 +2,18 @@
 (warpgran.analysis.dispersion; docs/results.md, session 9).
 
     python scripts/dispersion.py STORE [STORE ...] [--t0 300] [--p-max 0.04] [--min-wavelength 450]
-                                 [--u0 3.36] [--dqdrho 2.15] [--out docs/img/dispersion.png]
+                                 [--noise-n 0] [--fit-m 1] [--u0 3.21] [--dqdrho 2.15] [--out FIG]
 
 Stores (clustering runs' ``run.zarr``, one scene at several lengths L) are grouped by L. For
 each L and each mode m whose wavelength L / m is at least ``--min-wavelength``: the growth rate
 sigma of the replicas' mean power of mode m from ``--t0`` until that mean passes ``--p-max``
-(ensemble_growth_rate, bootstrap error over replicas), and the mode's phase speed over the same
-window (chapter6.phase_speed per replica: median, and the standard error of the mean). Then the
-Payne-Whitham model's tau, c0 and nu fitted to all of them with u0 and dq/drho fixed (the
-fundamental diagram's, at rho = 1 and sin theta = 0.45 by default: docs/results.md).
+(ensemble_growth_rate, bootstrap error over replicas; ``--noise-n`` subtracts a stationary noise
+power, as measured in a stable box, scaled by 1 / N), and the mode's phase speed over the same
+window (chapter6.phase_speed per replica: median, and the standard error of the mean; where the
+mode is still near the noise, that noise travels at about the flow's speed and pulls the
+median up). Then the Payne-Whitham model's tau, c0 and nu fitted to the modes ``--fit-m``
+(default: each box's fundamental) with u0 and dq/drho fixed (the fundamental diagram's at
+rho = 1 and sin theta = 0.45 on L = 150.3 by default: docs/results.md).
 """
 
 import argparse
@@ -27,19 +30,30 @@ from warpgran.analysis.chapter6 import order_parameter, phase_speed
 
 
 def load(store):
+    """(L, time, density (rows, replicas, bins), xbin, flowing disks per replica) of a store,
+    cut to the rows every series holds (a killed run's last rows may be partial)."""
     g = zarr.open_group(store, mode="r")
-    return (float(g.attrs["L"]), np.asarray(g["time"], float), np.asarray(g["density"], float),
-            np.asarray(g["xbin"], float))
+    t, rho = np.asarray(g["time"], float), np.asarray(g["density"], float)
+    n = min(t.size, rho.shape[0])
+    per = int(g.attrs.get("n_disks", 0)) // max(1, rho.shape[1])
+    return float(g.attrs["L"]), t[:n], rho[:n], np.asarray(g["xbin"], float), per
 
 
-def measure(groups, t0, p_max, min_wavelength, t1_max=None):
+def measure(groups, t0, p_max, min_wavelength, t1_max=None, noise_n=0.0):
+    """Rows of (L, m, sigma, speed, ...) for each length's stores pooled as one ensemble.
+    ``noise_n``: the stationary noise power of a mode times the disks per replica (the noise
+    power falls as 1 / N), subtracted from each length's mean power (0: none)."""
     rows = []
     for L in sorted(groups):
         runs = groups[L]
         n = min(r[0].size for r in runs)
         t = runs[0][0][:n]
-        dens = np.concatenate([r[1][:n] for r in runs], axis=1)  # (rows, replicas, bins)
         xbin = runs[0][2]
+        for r in runs[1:]:  # pooled stores must share their rows and bins
+            if not (np.allclose(r[0][:n], t) and r[2].shape == xbin.shape and np.allclose(r[2], xbin)):
+                raise SystemExit(f"L = {L:g}: stores with different output times or bins cannot be pooled")
+        dens = np.concatenate([r[1][:n] for r in runs], axis=1)  # (rows, replicas, bins)
+        noise = noise_n / runs[0][3] if noise_n > 0 and runs[0][3] > 0 else 0.0
         # the linear stage ends for every mode when the strongest one leaves it: after that the
         # saturated modes drive the others (the order parameter's mean power passes p_max)
         p_all = (order_parameter(dens) ** 2).T
@@ -47,7 +61,7 @@ def measure(groups, t0, p_max, min_wavelength, t1_max=None):
         for m in range(1, int(L // min_wavelength) + 1):
             p = D.mode_power(dens, m).T  # (replicas, rows)
             try:
-                g = D.ensemble_growth_rate(t, p, t0, p_max=p_max, t1_max=end)
+                g = D.ensemble_growth_rate(t, p, t0, p_max=p_max, t1_max=end, noise=noise)
             except ValueError as e:
                 print(f"# L = {L:g}, m = {m}: {e}")
                 continue
@@ -65,23 +79,28 @@ def main(argv=None):
     ap.add_argument("--t1-max", type=float, default=None, help="the window's latest end")
     ap.add_argument("--p-max", type=float, default=0.04, help="the window ends where the mean power passes this")
     ap.add_argument("--min-wavelength", type=float, default=450.0)
-    ap.add_argument("--u0", type=float, default=3.36, help="the uniform flow's mean velocity")
-    ap.add_argument("--dqdrho", type=float, default=2.15, help="the kinematic wave speed dq/drho")
+    ap.add_argument("--noise-n", type=float, default=0.0,
+                    help="stationary noise power of a mode x disks per replica, subtracted (a stable box's: ~2.1)")
+    ap.add_argument("--fit-m", type=int, nargs="+", default=[1],
+                    help="the modes the fit takes (default: each box's fundamental only; higher modes of a box "
+                         "may be driven by its growing fundamental)")
+    ap.add_argument("--u0", type=float, default=3.21, help="the uniform flow's mean velocity (fundamental diagram, L = 150.3)")
+    ap.add_argument("--dqdrho", type=float, default=2.15, help="the kinematic wave speed dq/drho (same)")
     ap.add_argument("--min-replicas", type=int, default=4, help="fit only the lengths with this many replicas")
     ap.add_argument("--out", default=None, help="write the figure here")
     a = ap.parse_args(argv)
     groups = {}
     for s in a.stores:
-        L, t, rho, xb = load(s)
-        groups.setdefault(round(L, 2), []).append((t, rho, xb))
-    rows = measure(groups, a.t0, a.p_max, a.min_wavelength, a.t1_max)
+        L, t, rho, xb, per = load(s)
+        groups.setdefault(round(L, 2), []).append((t, rho, xb, per))
+    rows = measure(groups, a.t0, a.p_max, a.min_wavelength, a.t1_max, a.noise_n)
     print("| L | m | wavelength | replicas | window | sigma (ensemble power) | phase speed |")
     print("|---|---|---|---|---|---|---|")
     for r in rows:
         print(f"| {r['L']:g} | {r['m']} | {r['wavelength']:.0f} | {r['replicas']} | {r['t0']:.0f}-{r['t1']:.0f} | "
               f"{r['sigma']:.2e} +- {r['sigma_err']:.1e} | {r['speed']:.2f} +- {r['speed_err']:.2f} |")
-    print(f"# the fit takes the rows of >= {a.min_replicas} replicas")
-    rows = [r for r in rows if r["replicas"] >= a.min_replicas]
+    print(f"# the fit takes the rows of >= {a.min_replicas} replicas and modes m = {a.fit_m}")
+    rows = [r for r in rows if r["replicas"] >= a.min_replicas and r["m"] in a.fit_m]
     k = np.array([r["k"] for r in rows])
     se = np.array([max(r["sigma_err"], 1e-4) for r in rows])
     ce = np.array([max(r["speed_err"], 0.02) for r in rows])

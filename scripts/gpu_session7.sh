@@ -114,7 +114,7 @@ if [ "$MODE" = settle ]; then
   # kernel, the graph path beside it, and the clustered state's speed (8 replicas, t = 3000 run)
   B="python -m warpgran.bench --device cuda --block 1000 --steps 50000 --warmup 2000 --scene long_slope"
   $B --json $S/settle0.json 2>&1 | grep "^#"
-  $B --settle ${SETTLE_T:-300} --skin 0.3 0.45 0.6 0.2 --json $S/settle_skin.json 2>&1 | grep "^#"
+  $B --settle ${SETTLE_T:-300} --skin ${SKINS:-0.3 0.45 0.6 0.2} --json $S/settle_skin.json 2>&1 | grep "^#"
   $B --settle ${SETTLE_T:-300} --path graph --json $S/settle_graph.json 2>&1 | grep "^#"
   $B --settle ${SETTLE_T:-300} --n 2000 --json $S/settle_2000.json 2>&1 | grep "^#"
   echo "settle: $SECONDS s"

@@ -62,10 +62,28 @@ def test_ensemble_growth_rate_recovers_a_known_rate_from_noisy_replicas():
     out = D.ensemble_growth_rate(t, p, t0=300.0, p_max=0.04)
     assert out["sigma"] == pytest.approx(sigma, rel=0.05)
     assert 0 < out["sigma_err"] < 0.2 * sigma
-    assert out["t0"] == 300.0 and out["t1"] < 3000.0  # stopped where the mean passed 0.04
-    assert p.mean(axis=0)[int(out["t1"])] > 0.04
+    assert out["t0"] == 300.0 and out["t1"] < 3000.0  # stopped before the mean passed 0.04
+    i1 = int(out["t1"])
+    assert p.mean(axis=0)[i1] <= 0.04 < p.mean(axis=0)[i1 + 1]
     with pytest.raises(ValueError, match="at least 5"):
         D.ensemble_growth_rate(t, p, t0=2998.0)
+
+
+def test_a_noise_floor_biases_the_rate_low_unless_it_is_subtracted():
+    """A stationary noise power under the growing one flattens ln <P> at the start: the rate
+    comes out low; subtracting the noise (as measured in a stable box) recovers it."""
+    rng = np.random.default_rng(5)
+    t = np.arange(0.0, 2000.0, 1.0)
+    sigma, noise, n = 2.6e-3, 2e-3, 16
+    grow = (1e-3 * np.exp(2 * sigma * t))[None, :] * rng.exponential(size=(n, 1))
+    p = grow + noise * rng.exponential(size=(n, t.size))  # Rayleigh amplitudes: exponential powers
+    plain = D.ensemble_growth_rate(t, p, t0=100.0)
+    sub = D.ensemble_growth_rate(t, p, t0=100.0, noise=noise)
+    assert plain["sigma"] < 0.85 * sigma
+    assert sub["sigma"] == pytest.approx(sigma, rel=0.06)
+    assert sub["noise"] == noise
+    with pytest.raises(ValueError, match="noise = -1"):
+        D.ensemble_growth_rate(t, p, t0=100.0, noise=-1.0)
 
 
 def test_fit_recovers_the_model_parameters_from_its_own_modes():
@@ -119,7 +137,7 @@ def test_the_script_measures_rates_and_speeds_of_synthetic_stores(tmp_path, caps
         stores.append(str(path))
     rows, fit = mod.main(stores + ["--t0", "100", "--min-wavelength", "500", "--u0", str(u0), "--dqdrho", str(u0 + ck),
                                    "--out", str(tmp_path / "d.png")])
-    assert [r["m"] for r in rows] == [1, 1, 2]  # L = 1200 also holds wavelength 600 (no wave there: rows[2] is noise)
+    assert [r["m"] for r in rows] == [1, 1]  # the fit's rows: each box's fundamental (L = 1200's m = 2 is printed only)
     for r in rows[:2]:
         (g_true,), (c_true,) = D.payne_whitham_mode([r["k"]], u0, ck, **true)
         assert r["sigma"] == pytest.approx(g_true, rel=1e-6)

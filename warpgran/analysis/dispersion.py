@@ -44,39 +44,51 @@ def mode_power(density, m: int = 1) -> np.ndarray:
 
 
 def ensemble_growth_rate(time, power, t0: float, p_max: float = 0.04, t1_max: float | None = None,
-                         n_boot: int = 200, seed: int = 0) -> dict:
+                         noise: float = 0.0, n_boot: int = 200, seed: int = 0) -> dict:
     """The linear growth rate sigma of a mode from its power in many replicas.
 
     ``power``: (replicas, rows) of P_m(t) (:func:`mode_power`), rows at ``time``. The ensemble
-    mean <P>(t) is fitted by ln <P> = 2 sigma t + const over t0 <= t <= t1, where t1 is the
-    first time after t0 that <P> exceeds ``p_max`` (default 0.04: an rms amplitude of 0.2,
-    below the clustered state's A ~ 0.5) or ``t1_max``, whichever comes first. The standard
-    error is the spread of sigma over ``n_boot`` resamplings of the replicas (with
-    replacement; each keeps the window of the full ensemble). Returns sigma, its error, the
-    window and the number of replicas."""
+    mean <P>(t), less a stationary noise power ``noise`` (0: none subtracted), is fitted by
+    ln(<P> - noise) = 2 sigma t + const over t0 <= t < t1, where t1 is the first time after t0
+    that <P> exceeds ``p_max`` (default 0.04: an rms amplitude of 0.2, below the clustered
+    state's A ~ 0.5) or ``t1_max``, whichever comes first; rows where <P> is below twice the
+    noise are left out. Both ends bias sigma low: noise that is not subtracted flattens the
+    start, the first seeds' saturation the end (by ~10% at p_max = 0.04 for a rate of 2.6e-3
+    that saturates at A = 0.5). The standard error is the spread of sigma over ``n_boot``
+    resamplings of the replicas (with replacement; each keeps the full ensemble's window),
+    times sqrt(n / (n - 1)) (the plain bootstrap is ~20-40% low for 4-8 replicas). Returns
+    sigma, its error, the window and the number of replicas."""
     t = np.asarray(time, float)
     p = np.atleast_2d(np.asarray(power, float))
     if p.shape[-1] != t.size:
         raise ValueError(f"power has {p.shape[-1]} rows, time {t.size}")
     if p_max <= 0:
         raise ValueError(f"p_max = {p_max}: allowed > 0")
+    if noise < 0:
+        raise ValueError(f"noise = {noise}: allowed >= 0")
     mean = p.mean(axis=0)
     end = t[-1] if t1_max is None else min(float(t1_max), t[-1])
     above = np.flatnonzero((t > t0) & (mean > p_max))
-    t1 = min(end, float(t[above[0]])) if above.size else end
-    sel = (t >= t0) & (t <= t1)
+    t1 = min(end, float(t[above[0] - 1])) if above.size else end
+    sel = (t >= t0) & (t <= t1) & (mean > 2.0 * noise)
     if sel.sum() < 5:
-        raise ValueError(f"window t = {t0:g} ... {t1:g} holds {int(sel.sum())} rows: at least 5 are needed")
+        raise ValueError(f"window t = {t0:g} ... {t1:g} holds {int(sel.sum())} rows above twice the noise: at least 5 "
+                         "are needed")
 
-    def rate(pm):
-        return 0.5 * float(np.polyfit(t[sel], np.log(np.maximum(pm[sel], 1e-300)), 1)[0])
+    def rate(pm):  # (a resampled mean keeps the window; its rows below twice the noise drop out)
+        use = sel & (pm > 2.0 * noise)
+        if use.sum() < 3:
+            return float("nan")
+        return 0.5 * float(np.polyfit(t[use], np.log(pm[use] - noise), 1)[0])
 
     sigma = rate(mean)
     rng = np.random.default_rng(seed)
     n = p.shape[0]
     boot = [rate(p[rng.integers(0, n, n)].mean(axis=0)) for _ in range(int(n_boot))] if n > 1 else []
-    err = float(np.std(boot, ddof=1)) if len(boot) > 1 else float("nan")
-    return {"sigma": sigma, "sigma_err": err, "t0": float(t0), "t1": float(t1), "replicas": int(n)}
+    boot = [b for b in boot if np.isfinite(b)]
+    err = float(np.std(boot, ddof=1) * np.sqrt(n / (n - 1))) if len(boot) > 1 else float("nan")
+    return {"sigma": sigma, "sigma_err": err, "t0": float(t0), "t1": float(t1), "replicas": int(n),
+            "noise": float(noise)}
 
 
 def payne_whitham_roots(k, u0: float, c_kin: float, tau: float, c0: float, nu: float = 0.0):
