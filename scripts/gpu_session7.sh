@@ -115,8 +115,10 @@ if [ "$MODE" = settle ]; then
   B="python -m warpgran.bench --device cuda --block 1000 --steps 50000 --warmup 2000 --scene long_slope"
   $B --json $S/settle0.json 2>&1 | grep "^#"
   $B --settle ${SETTLE_T:-300} --skin ${SKINS:-0.3 0.45 0.6 0.2} --json $S/settle_skin.json 2>&1 | grep "^#"
-  $B --settle ${SETTLE_T:-300} --path graph --json $S/settle_graph.json 2>&1 | grep "^#"
-  $B --settle ${SETTLE_T:-300} --n 2000 --json $S/settle_2000.json 2>&1 | grep "^#"
+  if [ -z "${SETTLE_LITE:-}" ]; then  # (SETTLE_LITE=1: the grid kernel's skins only, for a short call)
+    $B --settle ${SETTLE_T:-300} --path graph --json $S/settle_graph.json 2>&1 | grep "^#"
+    $B --settle ${SETTLE_T:-300} --n 2000 --json $S/settle_2000.json 2>&1 | grep "^#"
+  fi
   echo "settle: $SECONDS s"
   MODE=${MODE2:-none}
 fi
