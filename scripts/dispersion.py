@@ -26,7 +26,6 @@ import numpy as np
 import zarr
 
 from warpgran.analysis import dispersion as D
-from warpgran.analysis.chapter6 import order_parameter, phase_speed
 
 
 def load(store):
@@ -54,21 +53,11 @@ def measure(groups, t0, p_max, min_wavelength, t1_max=None, noise_n=0.0):
                 raise SystemExit(f"L = {L:g}: stores with different output times or bins cannot be pooled")
         dens = np.concatenate([r[1][:n] for r in runs], axis=1)  # (rows, replicas, bins)
         noise = noise_n / runs[0][3] if noise_n > 0 and runs[0][3] > 0 else 0.0
-        # the linear stage ends for every mode when the strongest one leaves it: after that the
-        # saturated modes drive the others (the order parameter's mean power passes p_max)
-        p_all = (order_parameter(dens) ** 2).T
-        end = D.ensemble_growth_rate(t, p_all, t0, p_max=p_max, t1_max=t1_max)["t1"]
-        for m in range(1, int(L // min_wavelength) + 1):
-            p = D.mode_power(dens, m).T  # (replicas, rows)
-            try:
-                g = D.ensemble_growth_rate(t, p, t0, p_max=p_max, t1_max=end, noise=noise)
-            except ValueError as e:
-                print(f"# L = {L:g}, m = {m}: {e}")
-                continue
-            c = np.array([phase_speed(t, dens[:, r, :], xbin, L, g["t0"], g["t1"], k=m) for r in range(dens.shape[1])])
-            c = c[np.isfinite(c)]
-            rows.append({"L": L, "m": m, "wavelength": L / m, "k": 2 * np.pi * m / L, **g,
-                         "speed": float(np.median(c)), "speed_err": float(1.2533 * np.std(c, ddof=1) / np.sqrt(c.size))})
+        modes = range(1, int(L // min_wavelength) + 1)
+        got = D.linear_stage(t, dens, xbin, L, modes=modes, t0=t0, p_max=p_max, t1_max=t1_max, noise=noise)
+        for m in sorted(set(modes) - {r["m"] for r in got}):
+            print(f"# L = {L:g}, m = {m}: window too short")
+        rows += [{"L": L, **r} for r in got]
     return rows
 
 

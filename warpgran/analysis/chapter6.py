@@ -427,19 +427,19 @@ def _linear_stage(t, dens, xbin, L) -> dict:
     (warpgran.analysis.dispersion, docs/results.md): the growth rate of the k = 1 mode's
     ensemble-mean power and its phase speed (median over replicas) while the modulation is
     small. Empty for fewer than LINEAR_MIN_REPLICAS replicas or a window of fewer than 5 rows."""
-    from .dispersion import ensemble_growth_rate, mode_power
+    from .dispersion import linear_stage
 
     if dens.shape[1] < LINEAR_MIN_REPLICAS or dens.shape[-1] < 3:
         return {}
-    t0 = min(LINEAR_T0, 0.1 * float(t[-1]))
     try:
-        end = ensemble_growth_rate(t, (order_parameter(dens) ** 2).T, t0, p_max=LINEAR_P_MAX)["t1"]
-        g = ensemble_growth_rate(t, mode_power(dens, 1).T, t0, p_max=LINEAR_P_MAX, t1_max=end)
+        rows = linear_stage(t, dens, xbin, L, modes=(1,), t0=min(LINEAR_T0, 0.1 * float(t[-1])), p_max=LINEAR_P_MAX)
     except ValueError:
         return {}
-    c = [phase_speed(t, dens[:, r], xbin, L, g["t0"], g["t1"]) for r in range(dens.shape[1])]
+    if not rows:
+        return {}
+    g = rows[0]
     return {"linear_growth_rate": g["sigma"], "linear_growth_rate_err": g["sigma_err"],
-            "linear_window": [g["t0"], g["t1"]], "linear_wave_speed": float(np.nanmedian(c)),
+            "linear_window": [g["t0"], g["t1"]], "linear_wave_speed": g["speed"],
             "linear_replicas": g["replicas"]}
 
 

@@ -137,3 +137,32 @@ def fit_payne_whitham(k, sigma, sigma_err, speed, speed_err, u0: float, c_kin: f
     return {"tau": tau, "c0": c0, "nu": nu, "chi2_per_dof": float(2.0 * best.cost / dof), "dof": dof,
             "sigma_model": g.tolist(), "speed_model": c.tolist(),
             "whitham_unstable": bool(abs(c_kin) > c0)}
+
+
+def linear_stage(time, density, xbin, L: float, modes=(1,), t0: float = 300.0, p_max: float = 0.04,
+                 t1_max: float | None = None, noise: float = 0.0) -> list[dict]:
+    """Growth rate and phase speed of each mode m in ``modes`` over a batch's linear stage.
+
+    ``density``: (rows, replicas, bins) of one scene's seeds. The window runs from t0 until the
+    replicas' mean power of the strongest mode (the order parameter squared) passes ``p_max``
+    (or ``t1_max``): after that the first clustered seeds drive every mode. Per mode:
+    :func:`ensemble_growth_rate` in that window, and the mode's phase speed
+    (``chapter6.phase_speed``) per replica: median, and 1.2533 x the standard error of the
+    mean (the median's). A mode whose window is too short is left out."""
+    from .chapter6 import order_parameter, phase_speed
+
+    t = np.asarray(time, float)
+    dens = np.asarray(density, float)
+    end = ensemble_growth_rate(t, (order_parameter(dens) ** 2).T, t0, p_max=p_max, t1_max=t1_max)["t1"]
+    out = []
+    for m in modes:
+        try:
+            g = ensemble_growth_rate(t, mode_power(dens, m).T, t0, p_max=p_max, t1_max=end, noise=noise)
+        except ValueError:
+            continue
+        c = np.array([phase_speed(t, dens[:, r], xbin, L, g["t0"], g["t1"], k=m) for r in range(dens.shape[1])])
+        c = c[np.isfinite(c)]
+        err = float(1.2533 * np.std(c, ddof=1) / np.sqrt(c.size)) if c.size > 1 else float("nan")
+        out.append({"m": int(m), "wavelength": L / m, "k": 2 * np.pi * m / L, **g,
+                    "speed": float(np.median(c)) if c.size else float("nan"), "speed_err": err})
+    return out
