@@ -78,6 +78,16 @@ def main(argv=None):
     ap.add_argument("--min-replicas", type=int, default=4, help="fit only the lengths with this many replicas")
     ap.add_argument("--out", default=None, help="write the figure here")
     a = ap.parse_args(argv)
+    for name, v, ok, rng in (("--p-max", a.p_max, a.p_max > 0, "> 0"), ("--min-wavelength", a.min_wavelength,
+                             a.min_wavelength > 0, "> 0"), ("--noise-n", a.noise_n, a.noise_n >= 0, ">= 0"),
+                             ("--min-replicas", a.min_replicas, a.min_replicas >= 1, ">= 1"),
+                             ("--u0", a.u0, a.u0 > 0, "> 0")):
+        if not ok:
+            ap.error(f"{name} = {v}: allowed {rng}")
+    if a.t1_max is not None and a.t1_max <= a.t0:
+        ap.error(f"--t1-max = {a.t1_max}: allowed > --t0 ({a.t0})")
+    if any(m < 1 for m in a.fit_m):
+        ap.error(f"--fit-m = {a.fit_m}: allowed modes >= 1")
     groups = {}
     for s in a.stores:
         L, t, rho, xb, per = load(s)

@@ -125,6 +125,9 @@ def main(argv=None):
     p.add_argument("--block", type=int, default=128)
     p.add_argument("--units", type=int, nargs="+", default=[1, 4])
     a = p.parse_args(argv)
+    if a.steps < 1 or a.n < 1 or not 32 <= a.block <= 1024 or a.block % 32 or any(u < 1 for u in a.units):
+        p.error(f"--steps {a.steps}, --n {a.n}, --block {a.block}, --units {a.units}: allowed steps >= 1, n >= 1, "
+                "block a multiple of 32 in 32 ... 1024, units >= 1")
     wp.init()
     dev = wp.get_cuda_device(0) if wp.is_cuda_available() else None
     if dev is None or dev.get_cuda_compile_arch() < 90:

@@ -167,3 +167,19 @@ def test_the_clustering_analysis_reports_the_linear_stage_of_a_batch():
     assert out["linear_window"][1] == pytest.approx(np.log(0.2 / 0.005) / sigma, abs=1.5)
     assert out["linear_replicas"] == 5
     assert _linear_stage(t, dens[:, :3], x, L) == {}
+
+
+def test_the_script_names_a_bad_argument_and_its_range(capsys):
+    import importlib.util
+    import pathlib
+
+    script = pathlib.Path(__file__).resolve().parents[1] / "scripts" / "dispersion.py"
+    spec = importlib.util.spec_from_file_location("dispersion_script_args", script)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    for args, msg in ((["--p-max", "0"], "--p-max = 0.0: allowed > 0"),
+                      (["--min-wavelength", "-5"], "--min-wavelength = -5.0: allowed > 0"),
+                      (["--t0", "300", "--t1-max", "200"], "--t1-max = 200.0: allowed > --t0")):
+        with pytest.raises(SystemExit):
+            mod.main(["nowhere.zarr"] + args)
+        assert msg in capsys.readouterr().err
