@@ -1,8 +1,10 @@
 """The uniform flow's growth rate and wave speed against wavelength, and a Payne-Whitham fit
-(warpgran.analysis.dispersion; docs/results.md, session 9).
+(warpgran.analysis.dispersion; docs/results.md, sessions 9 and 10).
 
     python scripts/dispersion.py STORE [STORE ...] [--t0 300] [--p-max 0.04] [--min-wavelength 450]
                                  [--noise-n 0] [--fit-m 1] [--u0 3.21] [--dqdrho 2.15] [--out FIG]
+                                 [--stable STORE ...] [--stable-t0 500] [--stable-min-wavelength 150]
+                                 [--fit-stable]
 
 Stores (clustering runs' ``run.zarr``, one scene at several lengths L) are grouped by L. For
 each L and each mode m whose wavelength L / m is at least ``--min-wavelength``: the growth rate
@@ -14,6 +16,16 @@ mode is still near the noise, that noise travels at about the flow's speed and p
 median up). Then the Payne-Whitham model's tau, c0 and nu fitted to the modes ``--fit-m``
 (default: each box's fundamental) with u0 and dq/drho fixed (the fundamental diagram's at
 rho = 1 and sin theta = 0.45 on L = 150.3 by default: docs/results.md).
+
+The stable side (session 10): ``--stable`` stores are boxes whose modes do not grow (their
+mean power is stationary: a flat power says sigma <= 0, not its value). For each of their
+modes of wavelength >= ``--stable-min-wavelength``, the damping rate gamma and phase speed from
+the replicas' autocorrelation of the mode from ``--stable-t0`` on (mode_relaxation: Onsager's
+regression of the noise-driven fluctuation), entered as sigma = -gamma; rows whose power is
+not stationary (second half of the window over the first > 1.5) are marked and left out of
+the figure and fit. Also each such box's relaxation time of the replicas' mean velocity
+u-bar(t): the k = 0 relaxation, which the Payne-Whitham model sets to its tau. ``--fit-stable``
+fits the model to both sides.
 """
 
 import argparse
@@ -61,6 +73,47 @@ def measure(groups, t0, p_max, min_wavelength, t1_max=None, noise_n=0.0):
     return rows
 
 
+def load_velocity(store):
+    """(time, u-bar (rows, replicas)) of a store, or None for a store written before the
+    ``velocity`` series (session 8)."""
+    g = zarr.open_group(store, mode="r")
+    if "velocity" not in g:
+        return None
+    t, u = np.asarray(g["time"], float), np.asarray(g["velocity"], float)
+    n = min(t.size, u.shape[0])
+    return t[:n], u[:n]
+
+
+def measure_stable(groups, vel, t0, min_wavelength, nonstationary=1.5):
+    """Rows of (L, m, sigma = -gamma, speed, ...) from the autocorrelation of each mode of each
+    stable length's pooled stores, and {L: u-bar relaxation} where every store has u-bar."""
+    rows, ubar = [], {}
+    for L in sorted(groups):
+        runs = groups[L]
+        n = min(r[0].size for r in runs)
+        t = runs[0][0][:n]
+        dens = np.concatenate([r[1][:n] for r in runs], axis=1)
+        for m in range(1, dens.shape[2] // 2 + 1):
+            if L / m < min_wavelength:
+                break
+            try:
+                r = D.mode_relaxation(t, dens, L, m, t0=t0)
+            except ValueError as e:
+                print(f"# stable L = {L:g}, m = {m}: {e}")
+                continue
+            rows.append({"L": L, **r, "sigma": -r["gamma"], "sigma_err": r["gamma_err"],
+                         "stationary": bool(r["stationarity"] <= nonstationary)})
+        have = [v for v in vel.get(L, []) if v is not None]  # stores older than session 8 have no u-bar
+        if have:
+            nv = min(v[0].size for v in have)
+            u = np.concatenate([v[1][:nv] for v in have], axis=1)
+            try:
+                ubar[L] = D.ensemble_relaxation(have[0][0][:nv], u, t0, lag_min=5.0, lag_max=300.0)
+            except ValueError as e:
+                print(f"# stable L = {L:g}, u-bar: {e}")
+    return rows, ubar
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("stores", nargs="+")
@@ -77,11 +130,17 @@ def main(argv=None):
     ap.add_argument("--dqdrho", type=float, default=2.15, help="the kinematic wave speed dq/drho (same)")
     ap.add_argument("--min-replicas", type=int, default=4, help="fit only the lengths with this many replicas")
     ap.add_argument("--out", default=None, help="write the figure here")
+    ap.add_argument("--stable", nargs="+", default=[], help="stores of stable boxes (stationary modes): their "
+                    "modes' damping from the autocorrelation")
+    ap.add_argument("--stable-t0", type=float, default=500.0, help="the stable boxes' window start")
+    ap.add_argument("--stable-min-wavelength", type=float, default=150.0)
+    ap.add_argument("--fit-stable", action="store_true", help="fit the model to the stable side too")
     a = ap.parse_args(argv)
     for name, v, ok, rng in (("--p-max", a.p_max, a.p_max > 0, "> 0"), ("--min-wavelength", a.min_wavelength,
                              a.min_wavelength > 0, "> 0"), ("--noise-n", a.noise_n, a.noise_n >= 0, ">= 0"),
                              ("--min-replicas", a.min_replicas, a.min_replicas >= 1, ">= 1"),
-                             ("--u0", a.u0, a.u0 > 0, "> 0")):
+                             ("--u0", a.u0, a.u0 > 0, "> 0"),
+                             ("--stable-min-wavelength", a.stable_min_wavelength, a.stable_min_wavelength > 0, "> 0")):
         if not ok:
             ap.error(f"{name} = {v}: allowed {rng}")
     if a.t1_max is not None and a.t1_max <= a.t0:
@@ -100,14 +159,39 @@ def main(argv=None):
               f"{r['sigma']:.2e} +- {r['sigma_err']:.1e} | {r['speed']:.2f} +- {r['speed_err']:.2f} |")
     print(f"# the fit takes the rows of >= {a.min_replicas} replicas and modes m = {a.fit_m}")
     rows = [r for r in rows if r["replicas"] >= a.min_replicas and r["m"] in a.fit_m]
-    k = np.array([r["k"] for r in rows])
-    se = np.array([max(r["sigma_err"], 1e-4) for r in rows])
-    ce = np.array([max(r["speed_err"], 0.02) for r in rows])
-    fit = D.fit_payne_whitham(k, [r["sigma"] for r in rows], se, [r["speed"] for r in rows], ce, a.u0,
+    stable, ubar = [], {}
+    if a.stable:
+        sg, vel = {}, {}
+        for s in a.stable:
+            L, t, rho, xb, per = load(s)
+            sg.setdefault(round(L, 2), []).append((t, rho, xb, per))
+            vel.setdefault(round(L, 2), []).append(load_velocity(s))
+        stable, ubar = measure_stable(sg, vel, a.stable_t0, a.stable_min_wavelength)
+        print("| L | m | wavelength | replicas | window | lags fitted | sigma = -gamma (autocorrelation) | phase speed | stationary |")
+        print("|---|---|---|---|---|---|---|---|---|")
+        for r in stable:
+            print(f"| {r['L']:g} | {r['m']} | {r['wavelength']:.0f} | {r['replicas']} | {r['t0']:.0f}-{r['t1']:.0f} | "
+                  f"{r['lag_lo']:.0f}-{r['lag_hi']:.0f} | {r['sigma']:.2e} +- {r['sigma_err']:.1e} | "
+                  f"{r['speed']:.2f} +- {r['speed_err']:.2f} | {'yes' if r['stationary'] else 'no (%.2f)' % r['stationarity']} |")
+        for L, r in ubar.items():
+            print(f"# L = {L:g}: the mean velocity u-bar relaxes in {r['relaxation_time']:.0f} (gamma = {r['gamma']:.2e} "
+                  f"+- {r['gamma_err']:.1e}, lags {r['lag_lo']:.0f}-{r['lag_hi']:.0f}, {r['replicas']} replicas)")
+        stable = [r for r in stable if r["stationary"] and r["replicas"] >= a.min_replicas]
+        both = sorted({r["L"] for r in rows} & {r["L"] for r in stable})
+        if both:  # a stable box's flat power says sigma <= 0, not its value: its damping stands instead
+            print(f"# L = {', '.join(f'{L:g}' for L in both)}: stable boxes; their growth rows are left out of the fit and figure")
+            rows = [r for r in rows if r["L"] not in both]
+    fitrows = rows + (stable if a.fit_stable else [])
+    if a.fit_stable:
+        print(f"# the fit also takes the {len(stable)} stationary stable-side rows")
+    k = np.array([r["k"] for r in fitrows])
+    se = np.array([max(r["sigma_err"], 1e-4) for r in fitrows])
+    ce = np.array([max(r["speed_err"], 0.02) for r in fitrows])
+    fit = D.fit_payne_whitham(k, [r["sigma"] for r in fitrows], se, [r["speed"] for r in fitrows], ce, a.u0,
                               a.dqdrho - a.u0)
     print(f"# Payne-Whitham, u0 = {a.u0}, dq/drho = {a.dqdrho} (c_K = {a.dqdrho - a.u0:.2f}): tau = {fit['tau']:.3g}, "
           f"c0 = {fit['c0']:.3g}, nu = {fit['nu']:.3g}, chi2/dof = {fit['chi2_per_dof']:.2f} ({fit['dof']} dof)")
-    for r, g, c in zip(rows, fit["sigma_model"], fit["speed_model"]):
+    for r, g, c in zip(fitrows, fit["sigma_model"], fit["speed_model"]):
         print(f"#   wavelength {r['wavelength']:6.0f}: sigma {r['sigma']:.2e} (model {g:.2e}), speed {r['speed']:.2f} (model {c:.2f})")
     if a.out:
         import matplotlib
@@ -115,9 +199,19 @@ def main(argv=None):
         import matplotlib.pyplot as plt
         fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(9, 3.6))
         lam = np.array([r["wavelength"] for r in rows])
-        ax1.errorbar(lam, [r["sigma"] for r in rows], yerr=se, fmt="o", label="simulation (ensemble power)")
-        ax2.errorbar(lam, [r["speed"] for r in rows], yerr=ce, fmt="o", label="simulation")
-        lk = np.geomspace(max(100.0, lam.min() * 0.7), lam.max() * 3, 200)
+        ax1.errorbar(lam, [r["sigma"] for r in rows], yerr=[max(r["sigma_err"], 1e-4) for r in rows], fmt="o",
+                     label="growth (ensemble power)")
+        ax2.errorbar(lam, [r["speed"] for r in rows], yerr=[max(r["speed_err"], 0.02) for r in rows], fmt="o",
+                     label="growing modes")
+        if stable:
+            ls = np.array([r["wavelength"] for r in stable])
+            ax1.errorbar(ls, [r["sigma"] for r in stable], yerr=[r["sigma_err"] for r in stable], fmt="s",
+                         label="damping (autocorrelation)")
+            ax2.errorbar(ls, [r["speed"] for r in stable], yerr=[r["speed_err"] for r in stable], fmt="s",
+                         label="stable modes")
+            ax1.set_yscale("symlog", linthresh=1e-3)
+        lam_all = np.concatenate([lam, [r["wavelength"] for r in stable]])
+        lk = np.geomspace(max(100.0, lam_all.min() * 0.7), lam_all.max() * 3, 200)
         g, c = D.payne_whitham_mode(2 * np.pi / lk, a.u0, a.dqdrho - a.u0, fit["tau"], fit["c0"], fit["nu"])
         ax1.plot(lk, g, "-", label=f"Payne-Whitham fit (chi2/dof {fit['chi2_per_dof']:.1f})")
         ax2.plot(lk, c, "-", label="Payne-Whitham fit")
@@ -127,7 +221,7 @@ def main(argv=None):
         from matplotlib.ticker import NullFormatter, ScalarFormatter
         for ax in (ax1, ax2):
             ax.set_xscale("log")
-            ax.set_xticks([500, 1000, 2000, 4000])
+            ax.set_xticks([200, 500, 1000, 2000, 4000])
             ax.xaxis.set_major_formatter(ScalarFormatter())
             ax.xaxis.set_minor_formatter(NullFormatter())
             ax.set_xlabel("wavelength L / m")
@@ -137,7 +231,7 @@ def main(argv=None):
         fig.tight_layout()
         fig.savefig(a.out, dpi=120)
         print(f"# figure: {a.out}")
-    return rows, fit
+    return rows, fit, stable, ubar
 
 
 if __name__ == "__main__":

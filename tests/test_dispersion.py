@@ -135,8 +135,28 @@ def test_the_script_measures_rates_and_speeds_of_synthetic_stores(tmp_path, caps
         grp.create_array("xbin", data=x)
         grp.attrs["L"] = L
         stores.append(str(path))
-    rows, fit = mod.main(stores + ["--t0", "100", "--min-wavelength", "500", "--u0", str(u0), "--dqdrho", str(u0 + ck),
-                                   "--out", str(tmp_path / "d.png")])
+    # a stable box (L = 300, 12 replicas): its k = 1 mode an OU process damped at 0.007, moving at
+    # 2.7, its mean velocity one relaxing in 60
+    Ls, gs, cs = 300.0, 0.007, 2.7
+    ks = 2 * np.pi / Ls
+    ts = np.arange(0.0, 2500.0, 1.0)
+    a = 0.05 * _ou(ts.size, 12, gs, ks * cs, seed=21)
+    xs = (np.arange(30) + 0.5) * Ls / 30
+    path = tmp_path / "stable" / "run.zarr"
+    grp = zarr.open_group(str(path), mode="w")
+    grp.create_array("density", data=1.0 + (a[:, :, None] * np.exp(1j * ks * xs)[None, None, :]).real)
+    grp.create_array("velocity", data=3.2 + 0.1 * _ou(ts.size, 12, 1 / 60.0, 0.0, seed=12, complex_=False))
+    grp.create_array("time", data=ts)
+    grp.create_array("xbin", data=xs)
+    grp.attrs["L"] = Ls
+    rows, fit, stable, ubar = mod.main(stores + ["--t0", "100", "--min-wavelength", "500", "--u0", str(u0),
+                                                 "--dqdrho", str(u0 + ck), "--out", str(tmp_path / "d.png"),
+                                                 "--stable", str(path), "--stable-t0", "0",
+                                                 "--stable-min-wavelength", "250"])
+    assert [(r["L"], r["m"]) for r in stable] == [(300.0, 1)]
+    assert stable[0]["sigma"] == pytest.approx(-gs, abs=3 * stable[0]["sigma_err"])
+    assert stable[0]["speed"] == pytest.approx(cs, abs=max(3 * stable[0]["speed_err"], 0.1))
+    assert ubar[300.0]["relaxation_time"] == pytest.approx(60.0, rel=0.25)
     assert [r["m"] for r in rows] == [1, 1]  # the fit's rows: each box's fundamental (L = 1200's m = 2 is printed only)
     for r in rows[:2]:
         (g_true,), (c_true,) = D.payne_whitham_mode([r["k"]], u0, ck, **true)
@@ -183,3 +203,120 @@ def test_the_script_names_a_bad_argument_and_its_range(capsys):
         with pytest.raises(SystemExit):
             mod.main(["nowhere.zarr"] + args)
         assert msg in capsys.readouterr().err
+
+
+# -- the stable side: relaxation of stationary fluctuations (session 10) ---------------------------
+
+def _ou(rows, replicas, gamma, omega, seed, complex_=True):
+    """A stationary Ornstein-Uhlenbeck process z(t + 1) = z(t) exp(-(gamma + i omega)) + noise
+    at unit row interval, started in its stationary distribution (unit variance)."""
+    rng = np.random.default_rng(seed)
+    decay = np.exp(-(gamma + 1j * omega)) if complex_ else np.exp(-gamma)
+    amp = np.sqrt(1.0 - np.exp(-2.0 * gamma))
+    draw = (lambda: (rng.normal(size=replicas) + 1j * rng.normal(size=replicas)) / np.sqrt(2)) if complex_ else \
+        (lambda: rng.normal(size=replicas))
+    z = np.empty((rows, replicas), complex if complex_ else float)
+    z[0] = draw()
+    for i in range(1, rows):
+        z[i] = z[i - 1] * decay + amp * draw()
+    return z
+
+
+def test_ensemble_autocorrelation_is_the_direct_sum():
+    rng = np.random.default_rng(3)
+    z = rng.normal(size=(80, 3)) + 1j * rng.normal(size=(80, 3))
+    c = D.ensemble_autocorrelation(z, 9)
+    d = z - z.mean(axis=0)
+    for lag in (0, 4, 9):
+        assert c[:, lag] == pytest.approx((d[lag:] * np.conj(d[: 80 - lag])).mean(axis=0), rel=1e-12, abs=1e-14)
+    cr = D.ensemble_autocorrelation(z.real, 5)
+    assert not np.iscomplexobj(cr)
+    assert cr[:, 5] == pytest.approx((d.real[5:] * d.real[:75]).mean(axis=0), rel=1e-12, abs=1e-14)
+    with pytest.raises(ValueError, match="max_lag = 80"):
+        D.ensemble_autocorrelation(z, 80)
+
+
+def test_relaxation_recovers_damping_and_speed_under_a_fast_free_streaming_part():
+    """A slow mode (damping 0.01, speed 2.7 at k = 0.02) under a fast part twice its variance
+    (damping 0.3, as the disks' free streaming): the fit from lag 50 sees the slow mode only.
+    12 replicas x 2500 rows, the size of the L = 300.6 batch."""
+    k, gamma, c = 0.02, 0.01, 2.7
+    slow = _ou(2500, 12, gamma, k * c, seed=1)
+    fast = np.sqrt(2.0) * _ou(2500, 12, 0.3, k * 4.0, seed=2)
+    t = np.arange(2500, dtype=float)
+    r = D.ensemble_relaxation(t, slow + fast, 0.0, k=k)
+    assert abs(r["gamma"] - gamma) < 3 * r["gamma_err"] and r["gamma_err"] < 0.35 * gamma
+    assert r["speed"] == pytest.approx(c, abs=max(3 * r["speed_err"], 0.05))
+    assert r["lag_lo"] == 50 and r["lag_hi"] < 500  # cut where |C| falls below c_min
+    assert 0.7 < r["stationarity"] < 1.4
+    assert r["relaxation_time"] == pytest.approx(1 / r["gamma"])
+
+
+def test_relaxation_time_of_a_real_series():
+    t = np.arange(3000, dtype=float)
+    u = 3.2 + 0.1 * _ou(3000, 12, 1 / 60.0, 0.0, seed=4, complex_=False)
+    r = D.ensemble_relaxation(t, u, 0.0, lag_min=5, lag_max=300)
+    assert r["relaxation_time"] == pytest.approx(60.0, rel=0.25)
+    assert "speed" not in r
+    assert r["rms"] == pytest.approx(0.1, rel=0.2)
+
+
+def test_a_growing_fluctuation_is_flagged_as_not_stationary():
+    t = np.arange(2000, dtype=float)
+    z = _ou(2000, 8, 0.01, 0.05, seed=5) * np.exp(1.5e-3 * t)[:, None]
+    assert D.ensemble_relaxation(t, z, 0.0, k=0.02)["stationarity"] > 3
+
+
+def test_mode_relaxation_reads_a_travelling_damped_wave_with_the_right_sign():
+    """Density rho(x, t) = 1 + Re(a(t) exp(i k x)) in 30 bins with a(t) an OU process turning
+    as exp(-i k c t): the mode's speed comes out +c (down the slope) and its damping gamma.
+    (On 40 such ensembles of 12-20 replicas x 2500 rows the damping's bias was below 8% and
+    its error's pull spread 0.95-1.10; with 6 replicas the bootstrap error is ~1.5x low.)"""
+    L, m, c, gamma = 300.6, 1, 2.7, 0.008
+    k = 2 * np.pi * m / L
+    a = 0.05 * _ou(2500, 12, gamma, k * c, seed=6)
+    x = (np.arange(30) + 0.5) * L / 30
+    dens = 1.0 + (a[:, :, None] * np.exp(1j * k * x)[None, None, :]).real
+    t = np.arange(2500, dtype=float)
+    r = D.mode_relaxation(t, dens, L, m, t0=0.0)
+    assert r["wavelength"] == pytest.approx(L)
+    assert r["speed"] == pytest.approx(c, abs=max(3 * r["speed_err"], 0.1))
+    assert abs(r["gamma"] - gamma) < 3 * r["gamma_err"]
+    assert np.abs(D.mode_amplitude(dens, m)) ** 2 == pytest.approx(D.mode_power(dens, m), rel=1e-10)
+
+
+def test_relaxation_names_bad_input():
+    t = np.arange(200, dtype=float)
+    z = _ou(200, 4, 0.05, 0.0, seed=7)
+    with pytest.raises(ValueError, match="lag_min = 60"):
+        D.ensemble_relaxation(t, z, 0.0, lag_min=60, lag_max=50)
+    with pytest.raises(ValueError, match="c_min = 1.5"):
+        D.ensemble_relaxation(t, z, 0.0, c_min=1.5)
+    uneven = t.copy()
+    uneven[100:] += 0.5
+    with pytest.raises(ValueError, match="evenly spaced"):
+        D.ensemble_relaxation(uneven, z, 0.0)
+    with pytest.raises(ValueError, match="faster than lag_min"):
+        D.ensemble_relaxation(t, _ou(200, 4, 0.5, 0.0, seed=8), 0.0, lag_min=20, lag_max=100)
+    with pytest.raises(ValueError, match="rows, replicas"):
+        D.ensemble_relaxation(t, z[:, 0], 0.0)
+
+
+def test_the_clustering_analysis_reports_a_stable_batchs_damping():
+    """A batch whose k = 1 mode is a stationary damped wave (damping 0.007, speed 2.7) reports
+    stable_damping_rate and stable_wave_speed; a growing batch reports none."""
+    from warpgran.analysis.chapter6 import _stable_stage
+
+    L, gamma, c = 300.6, 0.007, 2.7
+    k = 2 * np.pi / L
+    t = np.arange(0.0, 3000.0, 1.0)
+    x = (np.arange(30) + 0.5) * L / 30
+    a = 0.05 * _ou(t.size, 12, gamma, k * c, seed=31)
+    dens = 1.0 + (a[:, :, None] * np.exp(1j * k * x)[None, None, :]).real
+    out = _stable_stage(t, dens, L)
+    assert out["stable_damping_rate"] == pytest.approx(gamma, abs=3 * out["stable_damping_rate_err"])
+    assert out["stable_wave_speed"] == pytest.approx(c, abs=max(3 * out["stable_wave_speed_err"], 0.1))
+    assert out["stable_window"] == [500.0, 2999.0] and out["stable_replicas"] == 12
+    grow = 1.0 + (a[:, :, None] * np.exp(1.5e-3 * t)[:, None, None] * np.exp(1j * k * x)[None, None, :]).real
+    assert _stable_stage(t, grow, L) == {}
+    assert _stable_stage(t, dens[:, :3], L) == {}

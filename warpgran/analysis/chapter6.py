@@ -335,6 +335,8 @@ def clustering(run_dir, store_path, cfg, mat) -> dict:
     out = _batch_onsets(out, onsets, t, a_all)
     out.update(_kinematics(ds, t, a_all, onsets, run_dir, plt))
     out.update(_linear_stage(t, dens, ds["xbin"].values, float(ds.attrs["L"])))
+    if not out.get("replicas_clustered"):
+        out.update(_stable_stage(t, dens, float(ds.attrs["L"])))
     # snapshots at the thesis' times (t = 0, 1500, 5000), scaled to this run's length
     snap_t = ds["snap_time"].values if "snap_time" in ds else np.zeros(0)
     if snap_t.size == 0:
@@ -441,6 +443,35 @@ def _linear_stage(t, dens, xbin, L) -> dict:
     return {"linear_growth_rate": g["sigma"], "linear_growth_rate_err": g["sigma_err"],
             "linear_window": [g["t0"], g["t1"]], "linear_wave_speed": g["speed"],
             "linear_replicas": g["replicas"]}
+
+
+#: a stable batch's k = 1 damping: from STABLE_T0 (or a fifth of a shorter run) to the end; reported
+#: only where the mode's power is stationary (second half over first half <= STABLE_MAX_RATIO)
+STABLE_T0 = 500.0
+STABLE_MAX_RATIO = 1.5
+
+
+def _stable_stage(t, dens, L) -> dict:
+    """The k = 1 mode's damping rate and phase speed in a batch whose uniform flow is stable
+    (dispersion.mode_relaxation: the replicas' autocorrelation of the mode, Onsager's
+    regression; docs/results.md, session 10). There the growth rate of the mean power says
+    only sigma <= 0 (``linear_growth_rate`` ~ 0). Called for batches in which no replica
+    clustered; empty for fewer than LINEAR_MIN_REPLICAS replicas, a mode relaxing too fast to
+    fit, or a power that is not stationary (a growing batch)."""
+    from .dispersion import mode_relaxation
+
+    if dens.shape[1] < LINEAR_MIN_REPLICAS or dens.shape[-1] < 3:
+        return {}
+    try:
+        r = mode_relaxation(t, dens, L, 1, t0=min(STABLE_T0, 0.2 * float(t[-1])))
+    except ValueError:
+        return {}
+    if not r["stationarity"] <= STABLE_MAX_RATIO:
+        return {}
+    return {"stable_damping_rate": r["gamma"], "stable_damping_rate_err": r["gamma_err"],
+            "stable_wave_speed": r["speed"], "stable_wave_speed_err": r["speed_err"],
+            "stable_window": [r["t0"], r["t1"]], "stable_lags": [r["lag_lo"], r["lag_hi"]],
+            "stable_stationarity": r["stationarity"], "stable_replicas": r["replicas"]}
 
 
 #: fixed threshold of A(t) for comparing the onsets of a batch (uniform flow: A ~ 0.06 at

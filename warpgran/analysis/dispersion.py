@@ -166,3 +166,171 @@ def linear_stage(time, density, xbin, L: float, modes=(1,), t0: float = 300.0, p
         out.append({"m": int(m), "wavelength": L / m, "k": 2 * np.pi * m / L, **g,
                     "speed": float(np.median(c)) if c.size else float("nan"), "speed_err": err})
     return out
+
+
+# -- the stable side: how fast a mode's fluctuations relax (session 10) ----------------------------
+#
+# Below the unstable range a mode does not grow: noise (the disks' finite number) drives it and
+# its damping holds it at a stationary level, so the mean power is flat whatever the damping
+# (a flat <P_m>(t) says sigma <= 0, not sigma = 0). The damping shows in time instead: by
+# Onsager's regression hypothesis a small stationary fluctuation relaxes as the linear mode
+# does, so the ensemble autocorrelation C_m(l) = <a_m(t + l) a_m*(t)> of the mode's amplitude
+# a_m = rho_m / rho_0 decays as exp(-(gamma + i omega) l) with gamma = -sigma of the mode and
+# omega = k c its frequency (c its phase speed: a_m(t) of a profile moving at c turns as
+# exp(-i k c t)). At short lags C_m also holds the disks' free streaming, which decorrelates
+# within ~1 / (k v_spread) (a few tens of time units at wavelength 300: the spread of the
+# disks' v_x is ~1.5); the fit therefore starts at ``lag_min``.
+
+
+def ensemble_autocorrelation(z, max_lag: int) -> np.ndarray:
+    """Each replica's autocorrelation C_r(l) = mean_t (z(t + l) - z-bar) conj(z(t) - z-bar) for
+    l = 0 ... ``max_lag`` rows, with z-bar the replica's time mean: ``z`` (rows, replicas), real
+    or complex; returns (replicas, max_lag + 1) (complex if z is). Computed by FFT with zero
+    padding, divided by the n - l pairs at each lag (unbiased)."""
+    z = np.asarray(z)
+    if z.ndim != 2:
+        raise ValueError(f"z has shape {z.shape}: (rows, replicas) needed")
+    n = z.shape[0]
+    max_lag = int(max_lag)
+    if not 1 <= max_lag < n:
+        raise ValueError(f"max_lag = {max_lag}: allowed 1 ... {n - 1} for {n} rows")
+    d = z - z.mean(axis=0)
+    size = 1 << int(np.ceil(np.log2(2 * n)))
+    f = np.fft.fft(d, size, axis=0)
+    c = np.fft.ifft(np.abs(f) ** 2, axis=0)[: max_lag + 1] if np.iscomplexobj(d) else \
+        np.fft.ifft(np.abs(f) ** 2, axis=0)[: max_lag + 1].real
+    c = c / (n - np.arange(max_lag + 1))[:, None]
+    # ifft(|F|^2)[l] = sum_t d(t + l) conj(d(t)) for complex d (F = fft(d)); the real part for real d
+    return c.T
+
+
+def relaxation_fit(lags, c, lag_min: float, lag_max: float, c_min: float = 0.1, min_points: int = 3):
+    """Damping rate gamma and frequency omega of a normalised autocorrelation c(l) (c(0) = 1):
+    c itself fitted by A exp(-(gamma + i omega) l) (least squares on its real and imaginary
+    parts, started from straight lines through ln |c| and its unwrapped phase) over
+    lag_min <= l <= lag_max, cut before |c| first falls below ``c_min`` (beyond, the
+    statistical floor of a finite ensemble takes over). Fitting c rather than ln |c| weighs the
+    lags as their noise does (about the same at every lag); on synthetic ensembles the log fit
+    scattered 1.5x more than its bootstrap error said. Real c: omega = 0. Returns (gamma,
+    omega, lag_lo, lag_hi, points)."""
+    lags = np.asarray(lags, float)
+    c = np.asarray(c)
+    low = np.flatnonzero((lags >= lag_min) & (np.abs(c) < c_min))
+    use = (lags >= lag_min) & (lags <= lag_max)
+    if low.size:
+        use &= lags < lags[low[0]]
+    hi = float(lags[use][-1]) if use.any() else float(lag_min)
+    if use.sum() < max(3, int(min_points)):
+        return float("nan"), float("nan"), float(lag_min), hi, int(use.sum())
+    # start: straight lines through ln|c| and the phase; then c itself fitted by A exp(-(gamma +
+    # i omega) l) (its noise is about the same at every lag, unlike that of ln|c|)
+    x, y = lags[use], c[use]
+    gamma = -float(np.polyfit(x, np.log(np.abs(y)), 1, w=np.abs(y))[0])
+    omega = -float(np.polyfit(x, np.unwrap(np.angle(c))[use], 1, w=np.abs(y))[0]) if np.iscomplexobj(c) else 0.0
+    from scipy.optimize import least_squares
+
+    x0 = x[0]
+    if np.iscomplexobj(c):
+        def res(p):
+            m = (p[2] + 1j * p[3]) * np.exp(-(p[0] + 1j * p[1]) * (x - x0))
+            return np.concatenate([(m - y).real, (m - y).imag])
+        y0 = y[0]
+        p = least_squares(res, [gamma, omega, y0.real, y0.imag], x_scale=[abs(gamma) + 1e-6, abs(omega) + 1e-6, 1, 1]).x
+        gamma, omega = float(p[0]), float(p[1])
+    else:
+        p = least_squares(lambda p: p[1] * np.exp(-p[0] * (x - x0)) - y, [gamma, y[0]],
+                          x_scale=[abs(gamma) + 1e-6, 1]).x
+        gamma = float(p[0])
+    return gamma, omega, float(lags[use][0]), float(lags[use][-1]), int(use.sum())
+
+
+def ensemble_relaxation(time, z, t0: float, t1: float | None = None, k: float | None = None,
+                        lag_min: float = 50.0, lag_max: float = 500.0, c_min: float = 0.1,
+                        min_points: int = 20, n_boot: int = 200, seed: int = 0) -> dict:
+    """How fast the stationary fluctuations of z relax, over t0 <= t <= t1.
+
+    ``z``: (rows, replicas) at evenly spaced ``time``, real (the mean velocity u-bar(t): k =
+    None) or complex (a density mode's amplitude: k its wave number, for the phase speed). The
+    replicas' mean autocorrelation, normalised to 1 at lag 0, is fitted by
+    :func:`relaxation_fit` (at least ``min_points`` lags, or ValueError); the fit's lag range is fixed from the full ensemble and the errors
+    are the spread over ``n_boot`` resamplings of the replicas, times sqrt(n / (n - 1)) (as in
+    :func:`ensemble_growth_rate`; on synthetic ensembles of 12-20 replicas x 2500 rows with a
+    fast part under the slow mode or without one, the damping's bias was below 8% and its
+    error's pull spread 0.95-1.10 (40 ensembles each); with 6 replicas the error is ~1.5x low). ``stationarity``: the mean power of z's second half of the
+    window over its first half; well above 1 (a growing mode) means the fluctuation is not
+    stationary and gamma is not its damping. Returns gamma (the damping rate: a mode's sigma
+    is -gamma), its error, 1 / gamma as ``relaxation_time``, the phase ``speed`` omega / k and
+    its error (complex z with k), the lag range, the number of replicas, the rms of z and the
+    ratio above."""
+    t = np.asarray(time, float)
+    z = np.asarray(z)
+    if z.ndim != 2 or z.shape[0] != t.size:
+        raise ValueError(f"z has shape {z.shape}: (rows, replicas) with {t.size} rows needed")
+    if not 0 < lag_min < lag_max:
+        raise ValueError(f"lag_min = {lag_min}, lag_max = {lag_max}: allowed 0 < lag_min < lag_max")
+    if not 0 < c_min < 1:
+        raise ValueError(f"c_min = {c_min}: allowed 0 < c_min < 1")
+    sel = (t >= t0) & (t <= (t[-1] if t1 is None else float(t1)))
+    ts, zs = t[sel], z[sel]
+    if ts.size < 10:
+        raise ValueError(f"window t = {t0:g} ... {t1} holds {ts.size} rows: at least 10 are needed")
+    dt = np.diff(ts)
+    if not np.allclose(dt, dt[0], rtol=1e-6):
+        raise ValueError("rows are not evenly spaced in time: the autocorrelation needs a constant row interval")
+    dt = float(dt[0])
+    max_lag = min(ts.size - 1, int(np.ceil(lag_max / dt)))
+    if max_lag * dt < lag_min:
+        raise ValueError(f"the window ({ts[-1] - ts[0]:g}) is shorter than lag_min = {lag_min:g}")
+    lags = np.arange(max_lag + 1) * dt
+    cr = ensemble_autocorrelation(zs, max_lag)  # (replicas, lags)
+
+    def fit(c, lo=lag_min, hi=lag_max, cm=c_min):
+        c = c / c[0].real
+        return relaxation_fit(lags, c, lo, hi, cm)
+
+    c_mean = cr.mean(axis=0)
+    gamma, omega, lo, hi, pts = relaxation_fit(lags, c_mean / c_mean[0].real, lag_min, lag_max, c_min, min_points)
+    if not np.isfinite(gamma):
+        raise ValueError(f"the autocorrelation falls below c_min = {c_min} within {pts} rows after lag_min = "
+                         f"{lag_min:g}: too few lags to fit, at least min_points = {min_points} are needed (the "
+                         "fluctuation relaxes faster than lag_min)")
+    n = cr.shape[0]
+    rng = np.random.default_rng(seed)
+    boot = np.array([fit(cr[rng.integers(0, n, n)].mean(axis=0), lo, hi + 0.5 * dt, 1e-300)[:2]
+                     for _ in range(int(n_boot))]) if n > 1 else np.empty((0, 2))
+    boot = boot[np.all(np.isfinite(boot), axis=1)]
+    scale = np.sqrt(n / (n - 1)) if n > 1 else float("nan")
+    g_err = float(np.std(boot[:, 0], ddof=1) * scale) if len(boot) > 1 else float("nan")
+    half = zs.shape[0] // 2
+    p1 = float(np.mean(np.abs(zs[:half] - zs.mean(axis=0)) ** 2))
+    p2 = float(np.mean(np.abs(zs[half:] - zs.mean(axis=0)) ** 2))
+    out = {"gamma": gamma, "gamma_err": g_err, "relaxation_time": 1.0 / gamma if gamma > 0 else float("inf"),
+           "lag_lo": lo, "lag_hi": hi, "lag_points": pts, "t0": float(ts[0]), "t1": float(ts[-1]),
+           "replicas": int(n), "rms": float(np.sqrt(0.5 * (p1 + p2))), "stationarity": p2 / p1 if p1 > 0 else float("nan")}
+    if k is not None:
+        out["speed"] = omega / float(k)
+        out["speed_err"] = float(np.std(boot[:, 1], ddof=1) * scale / float(k)) if len(boot) > 1 else float("nan")
+    return out
+
+
+def mode_amplitude(density, m: int) -> np.ndarray:
+    """a_m = rho_m / rho_0, the m-th Fourier mode of the density along x (last axis) relative to
+    the mean, complex; |a_m|^2 is :func:`mode_power`. A profile moving at speed c turns as
+    exp(-2 pi i m c t / L)."""
+    f = np.fft.rfft(np.asarray(density, float), axis=-1)
+    if not 1 <= int(m) < f.shape[-1]:
+        raise ValueError(f"m = {m}: allowed 1 ... {f.shape[-1] - 1} for {np.shape(density)[-1]} bins")
+    return f[..., int(m)] / np.where(np.abs(f[..., 0]) > 0, f[..., 0], 1.0)
+
+
+def mode_relaxation(time, density, L: float, m: int, t0: float = 500.0, t1: float | None = None,
+                    **kw) -> dict:
+    """The damping rate gamma (= -sigma) and phase speed of density mode m of a batch in a
+    stationary (stable) stage: :func:`ensemble_relaxation` of :func:`mode_amplitude` over
+    t0 <= t <= t1. ``density``: (rows, replicas, bins) along a box of length ``L``."""
+    dens = np.asarray(density, float)
+    if dens.ndim != 3:
+        raise ValueError(f"density has shape {dens.shape}: (rows, replicas, bins) needed")
+    k = 2.0 * np.pi * int(m) / float(L)
+    r = ensemble_relaxation(time, mode_amplitude(dens, m), t0, t1, k=k, **kw)
+    return {"m": int(m), "wavelength": float(L) / int(m), "k": k, **r}
