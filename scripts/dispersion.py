@@ -86,12 +86,16 @@ def load_velocity(store):
 
 def measure_stable(groups, vel, t0, min_wavelength, nonstationary=1.5):
     """Rows of (L, m, sigma = -gamma, speed, ...) from the autocorrelation of each mode of each
-    stable length's pooled stores, and {L: u-bar relaxation} where every store has u-bar."""
+    stable length's pooled stores, and {L: u-bar relaxation} from those of its stores that have
+    u-bar (stores older than session 8 have none)."""
     rows, ubar = [], {}
     for L in sorted(groups):
         runs = groups[L]
         n = min(r[0].size for r in runs)
         t = runs[0][0][:n]
+        for r in runs[1:]:  # pooled stores must share their rows and bins
+            if not (np.allclose(r[0][:n], t) and r[2].shape == runs[0][2].shape and np.allclose(r[2], runs[0][2])):
+                raise SystemExit(f"stable L = {L:g}: stores with different output times or bins cannot be pooled")
         dens = np.concatenate([r[1][:n] for r in runs], axis=1)
         for m in range(1, dens.shape[2] // 2 + 1):
             if L / m < min_wavelength:
@@ -101,14 +105,15 @@ def measure_stable(groups, vel, t0, min_wavelength, nonstationary=1.5):
             except ValueError as e:
                 print(f"# stable L = {L:g}, m = {m}: {e}")
                 continue
-            rows.append({"L": L, **r, "sigma": -r["gamma"], "sigma_err": r["gamma_err"],
+            sys_g = r["gamma_sys"] if np.isfinite(r["gamma_sys"]) else 0.0
+            rows.append({"L": L, **r, "sigma": -r["gamma"], "sigma_err": float(np.hypot(r["gamma_err"], sys_g)),
                          "stationary": bool(r["stationarity"] <= nonstationary)})
         have = [v for v in vel.get(L, []) if v is not None]  # stores older than session 8 have no u-bar
         if have:
             nv = min(v[0].size for v in have)
             u = np.concatenate([v[1][:nv] for v in have], axis=1)
             try:
-                ubar[L] = D.ensemble_relaxation(have[0][0][:nv], u, t0, lag_min=5.0, lag_max=300.0)
+                ubar[L] = D.ensemble_relaxation(have[0][0][:nv], u, t0, lag_min=5.0)
             except ValueError as e:
                 print(f"# stable L = {L:g}, u-bar: {e}")
     return rows, ubar
@@ -133,7 +138,9 @@ def main(argv=None):
     ap.add_argument("--stable", nargs="+", default=[], help="stores of stable boxes (stationary modes): their "
                     "modes' damping from the autocorrelation")
     ap.add_argument("--stable-t0", type=float, default=500.0, help="the stable boxes' window start")
-    ap.add_argument("--stable-min-wavelength", type=float, default=150.0)
+    ap.add_argument("--stable-min-wavelength", type=float, default=200.0,
+                    help="shorter stable modes relax within a few tens of time units, where a second branch and "
+                         "free streaming still overlap them")
     ap.add_argument("--fit-stable", action="store_true", help="fit the model to the stable side too")
     a = ap.parse_args(argv)
     for name, v, ok, rng in (("--p-max", a.p_max, a.p_max > 0, "> 0"), ("--min-wavelength", a.min_wavelength,
@@ -167,17 +174,19 @@ def main(argv=None):
             sg.setdefault(round(L, 2), []).append((t, rho, xb, per))
             vel.setdefault(round(L, 2), []).append(load_velocity(s))
         stable, ubar = measure_stable(sg, vel, a.stable_t0, a.stable_min_wavelength)
-        print("| L | m | wavelength | replicas | window | lags fitted | sigma = -gamma (autocorrelation) | phase speed | stationary |")
+        print("| L | m | wavelength | replicas | window | lags fitted | sigma = -gamma (autocorrelation) | phase speed | "
+              "power 2nd / 1st half |")
         print("|---|---|---|---|---|---|---|---|---|")
         for r in stable:
             print(f"| {r['L']:g} | {r['m']} | {r['wavelength']:.0f} | {r['replicas']} | {r['t0']:.0f}-{r['t1']:.0f} | "
-                  f"{r['lag_lo']:.0f}-{r['lag_hi']:.0f} | {r['sigma']:.2e} +- {r['sigma_err']:.1e} | "
-                  f"{r['speed']:.2f} +- {r['speed_err']:.2f} | {'yes' if r['stationary'] else 'no (%.2f)' % r['stationarity']} |")
+                  f"{r['lag_lo']:.0f}-{r['lag_hi']:.0f} | {r['sigma']:.2e} +- {r['sigma_err']:.1e} (sys {r['gamma_sys']:.1e}) | "
+                  f"{r['speed']:.2f} +- {r['speed_err']:.2f} (sys {r['speed_sys']:.2f}) | {r['stationarity']:.2f} +- "
+                  f"{r['stationarity_err']:.2f}{'' if r['stationary'] else ' (not stationary: left out)'} |")
         for L, r in ubar.items():
             print(f"# L = {L:g}: the mean velocity u-bar relaxes in {r['relaxation_time']:.0f} (gamma = {r['gamma']:.2e} "
                   f"+- {r['gamma_err']:.1e}, lags {r['lag_lo']:.0f}-{r['lag_hi']:.0f}, {r['replicas']} replicas)")
         stable = [r for r in stable if r["stationary"] and r["replicas"] >= a.min_replicas]
-        both = sorted({r["L"] for r in rows} & {r["L"] for r in stable})
+        both = sorted({r["L"] for r in rows} & {r["L"] for r in stable}) if a.fit_stable else []
         if both:  # a stable box's flat power says sigma <= 0, not its value: its damping stands instead
             print(f"# L = {', '.join(f'{L:g}' for L in both)}: stable boxes; their growth rows are left out of the fit and figure")
             rows = [r for r in rows if r["L"] not in both]

@@ -247,7 +247,7 @@ def test_relaxation_recovers_damping_and_speed_under_a_fast_free_streaming_part(
     r = D.ensemble_relaxation(t, slow + fast, 0.0, k=k)
     assert abs(r["gamma"] - gamma) < 3 * r["gamma_err"] and r["gamma_err"] < 0.35 * gamma
     assert r["speed"] == pytest.approx(c, abs=max(3 * r["speed_err"], 0.05))
-    assert r["lag_lo"] == 50 and r["lag_hi"] < 500  # cut where |C| falls below c_min
+    assert r["lag_lo"] == 50 and r["lag_hi"] == pytest.approx(50 + 2 / gamma, rel=0.4)  # two relaxation times
     assert 0.7 < r["stationarity"] < 1.4
     assert r["relaxation_time"] == pytest.approx(1 / r["gamma"])
 
@@ -270,8 +270,7 @@ def test_a_growing_fluctuation_is_flagged_as_not_stationary():
 def test_mode_relaxation_reads_a_travelling_damped_wave_with_the_right_sign():
     """Density rho(x, t) = 1 + Re(a(t) exp(i k x)) in 30 bins with a(t) an OU process turning
     as exp(-i k c t): the mode's speed comes out +c (down the slope) and its damping gamma.
-    (On 40 such ensembles of 12-20 replicas x 2500 rows the damping's bias was below 8% and
-    its error's pull spread 0.95-1.10; with 6 replicas the bootstrap error is ~1.5x low.)"""
+    (The calibration on many such ensembles is in ensemble_relaxation's docstring.)"""
     L, m, c, gamma = 300.6, 1, 2.7, 0.008
     k = 2 * np.pi * m / L
     a = 0.05 * _ou(2500, 12, gamma, k * c, seed=6)
@@ -300,6 +299,21 @@ def test_relaxation_names_bad_input():
         D.ensemble_relaxation(t, _ou(200, 4, 0.5, 0.0, seed=8), 0.0, lag_min=20, lag_max=100)
     with pytest.raises(ValueError, match="rows, replicas"):
         D.ensemble_relaxation(t, z[:, 0], 0.0)
+    holed = z.copy()
+    holed[50, 2] = np.nan
+    with pytest.raises(ValueError, match=r"replicas \[2\] hold NaN"):
+        D.ensemble_relaxation(t, holed, 0.0, lag_min=5)
+    with pytest.raises(ValueError, match="n_boot = 1"):
+        D.ensemble_relaxation(t, z, 0.0, lag_min=5, n_boot=1)
+    with pytest.raises(ValueError, match="k = 0"):
+        D.ensemble_relaxation(t, z, 0.0, lag_min=5, k=0.0)
+    with pytest.raises(ValueError, match="half the window"):
+        D.ensemble_relaxation(t[:40], z[:40], 0.0, lag_min=25)
+    dens = 1.0 + 0.01 * np.random.default_rng(9).normal(size=(200, 4, 10))
+    with pytest.raises(ValueError, match="m = 1.5"):
+        D.mode_relaxation(t, dens, 100.0, 1.5)
+    with pytest.raises(ValueError, match="L = -1"):
+        D.mode_relaxation(t, dens, -1.0, 1)
 
 
 def test_the_clustering_analysis_reports_a_stable_batchs_damping():

@@ -469,9 +469,11 @@ def _stable_stage(t, dens, L) -> dict:
     if not r["stationarity"] <= STABLE_MAX_RATIO:
         return {}
     return {"stable_damping_rate": r["gamma"], "stable_damping_rate_err": r["gamma_err"],
+            "stable_damping_rate_sys": r["gamma_sys"],
             "stable_wave_speed": r["speed"], "stable_wave_speed_err": r["speed_err"],
             "stable_window": [r["t0"], r["t1"]], "stable_lags": [r["lag_lo"], r["lag_hi"]],
-            "stable_stationarity": r["stationarity"], "stable_replicas": r["replicas"]}
+            "stable_stationarity": r["stationarity"], "stable_stationarity_err": r["stationarity_err"],
+            "stable_replicas": r["replicas"]}
 
 
 #: fixed threshold of A(t) for comparing the onsets of a batch (uniform flow: A ~ 0.06 at

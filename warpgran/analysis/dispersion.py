@@ -172,21 +172,26 @@ def linear_stage(time, density, xbin, L: float, modes=(1,), t0: float = 300.0, p
 #
 # Below the unstable range a mode does not grow: noise (the disks' finite number) drives it and
 # its damping holds it at a stationary level, so the mean power is flat whatever the damping
-# (a flat <P_m>(t) says sigma <= 0, not sigma = 0). The damping shows in time instead: by
-# Onsager's regression hypothesis a small stationary fluctuation relaxes as the linear mode
-# does, so the ensemble autocorrelation C_m(l) = <a_m(t + l) a_m*(t)> of the mode's amplitude
-# a_m = rho_m / rho_0 decays as exp(-(gamma + i omega) l) with gamma = -sigma of the mode and
-# omega = k c its frequency (c its phase speed: a_m(t) of a profile moving at c turns as
-# exp(-i k c t)). At short lags C_m also holds the disks' free streaming, which decorrelates
-# within ~1 / (k v_spread) (a few tens of time units at wavelength 300: the spread of the
-# disks' v_x is ~1.5); the fit therefore starts at ``lag_min``.
+# (a flat <P_m>(t) says sigma <= 0 within its noise, not sigma = 0). The damping shows in time
+# instead: by Onsager's regression hypothesis a small stationary fluctuation relaxes as the
+# linear mode does, so the ensemble autocorrelation C_m(l) = <a_m(t + l) a_m*(t)> of the mode's
+# amplitude a_m = rho_m / rho_0 decays as exp(-(gamma + i omega) l) with gamma = -sigma of the
+# mode and omega = k c its frequency (c its phase speed: a_m(t) of a profile moving at c turns
+# as exp(-i k c t)). At short lags C_m also holds the disks' free streaming, which decorrelates
+# within ~1 / (k v_spread) (the spread of the disks' v_x is ~1.5), and a second, faster-damped
+# branch (a review found one at c ~ 5.5 at wavelengths 167-250, damped 2-3.5x faster than the
+# slow mode); the fit therefore starts at ``lag_min`` ~ 0.3 wavelength, where both have died
+# out, and the spread of gamma as lag_min moves by x2/3 and x3/2 is reported as a systematic
+# error.
 
 
-def ensemble_autocorrelation(z, max_lag: int) -> np.ndarray:
+def ensemble_autocorrelation(z, max_lag: int, pooled_mean: bool = False) -> np.ndarray:
     """Each replica's autocorrelation C_r(l) = mean_t (z(t + l) - z-bar) conj(z(t) - z-bar) for
-    l = 0 ... ``max_lag`` rows, with z-bar the replica's time mean: ``z`` (rows, replicas), real
-    or complex; returns (replicas, max_lag + 1) (complex if z is). Computed by FFT with zero
-    padding, divided by the n - l pairs at each lag (unbiased)."""
+    l = 0 ... ``max_lag`` rows: ``z`` (rows, replicas), real or complex; returns (replicas,
+    max_lag + 1) (complex if z is). z-bar is each replica's time mean, or with ``pooled_mean``
+    the mean over all rows and replicas (for an ensemble of identical systems: a replica's own
+    mean biases the autocorrelation of a slowly relaxing series low by ~2 tau / T). Computed by
+    FFT with zero padding, divided by the n - l pairs at each lag (unbiased)."""
     z = np.asarray(z)
     if z.ndim != 2:
         raise ValueError(f"z has shape {z.shape}: (rows, replicas) needed")
@@ -194,122 +199,146 @@ def ensemble_autocorrelation(z, max_lag: int) -> np.ndarray:
     max_lag = int(max_lag)
     if not 1 <= max_lag < n:
         raise ValueError(f"max_lag = {max_lag}: allowed 1 ... {n - 1} for {n} rows")
-    d = z - z.mean(axis=0)
+    d = z - (z.mean() if pooled_mean else z.mean(axis=0))
     size = 1 << int(np.ceil(np.log2(2 * n)))
     f = np.fft.fft(d, size, axis=0)
-    c = np.fft.ifft(np.abs(f) ** 2, axis=0)[: max_lag + 1] if np.iscomplexobj(d) else \
-        np.fft.ifft(np.abs(f) ** 2, axis=0)[: max_lag + 1].real
-    c = c / (n - np.arange(max_lag + 1))[:, None]
-    # ifft(|F|^2)[l] = sum_t d(t + l) conj(d(t)) for complex d (F = fft(d)); the real part for real d
+    c = np.fft.ifft(np.abs(f) ** 2, axis=0)[: max_lag + 1]  # sum_t d(t + l) conj(d(t))
+    c = (c if np.iscomplexobj(d) else c.real) / (n - np.arange(max_lag + 1))[:, None]
     return c.T
 
 
-def relaxation_fit(lags, c, lag_min: float, lag_max: float, c_min: float = 0.1, min_points: int = 3):
+def relaxation_fit(lags, c, lag_min: float, lag_max: float, c_min: float = 0.0, min_points: int = 3):
     """Damping rate gamma and frequency omega of a normalised autocorrelation c(l) (c(0) = 1):
     c itself fitted by A exp(-(gamma + i omega) l) (least squares on its real and imaginary
     parts, started from straight lines through ln |c| and its unwrapped phase) over
-    lag_min <= l <= lag_max, cut before |c| first falls below ``c_min`` (beyond, the
-    statistical floor of a finite ensemble takes over). Fitting c rather than ln |c| weighs the
-    lags as their noise does (about the same at every lag); on synthetic ensembles the log fit
-    scattered 1.5x more than its bootstrap error said. Real c: omega = 0. Returns (gamma,
-    omega, lag_lo, lag_hi, points)."""
+    lag_min <= l <= lag_max, cut before |c| first falls below ``c_min`` (0: no cut); fewer than
+    ``min_points`` lags give NaN. Fitting c rather than ln |c| weighs the lags as their noise
+    does (about the same at every lag); on synthetic ensembles the log fit scattered 1.5x more
+    than its bootstrap error said. Real c: omega = 0. Returns (gamma, omega, lag_lo, lag_hi,
+    points)."""
+    from scipy.optimize import least_squares
+
     lags = np.asarray(lags, float)
     c = np.asarray(c)
-    low = np.flatnonzero((lags >= lag_min) & (np.abs(c) < c_min))
     use = (lags >= lag_min) & (lags <= lag_max)
-    if low.size:
-        use &= lags < lags[low[0]]
+    if c_min > 0:
+        low = np.flatnonzero(use & (np.abs(c) < c_min))
+        if low.size:
+            use &= lags < lags[low[0]]
     hi = float(lags[use][-1]) if use.any() else float(lag_min)
     if use.sum() < max(3, int(min_points)):
         return float("nan"), float("nan"), float(lag_min), hi, int(use.sum())
-    # start: straight lines through ln|c| and the phase; then c itself fitted by A exp(-(gamma +
-    # i omega) l) (its noise is about the same at every lag, unlike that of ln|c|)
     x, y = lags[use], c[use]
-    gamma = -float(np.polyfit(x, np.log(np.abs(y)), 1, w=np.abs(y))[0])
-    omega = -float(np.polyfit(x, np.unwrap(np.angle(c))[use], 1, w=np.abs(y))[0]) if np.iscomplexobj(c) else 0.0
-    from scipy.optimize import least_squares
-
+    w = np.maximum(np.abs(y), 1e-12)
+    gamma = -float(np.polyfit(x, np.log(w), 1, w=w)[0])
+    omega = -float(np.polyfit(x, np.unwrap(np.angle(c))[use], 1, w=w)[0]) if np.iscomplexobj(c) else 0.0
     x0 = x[0]
     if np.iscomplexobj(c):
         def res(p):
             m = (p[2] + 1j * p[3]) * np.exp(-(p[0] + 1j * p[1]) * (x - x0))
             return np.concatenate([(m - y).real, (m - y).imag])
-        y0 = y[0]
-        p = least_squares(res, [gamma, omega, y0.real, y0.imag], x_scale=[abs(gamma) + 1e-6, abs(omega) + 1e-6, 1, 1]).x
+        p = least_squares(res, [gamma, omega, y[0].real, y[0].imag],
+                          x_scale=[abs(gamma) + 1e-6, abs(omega) + 1e-6, 1, 1]).x
         gamma, omega = float(p[0]), float(p[1])
     else:
         p = least_squares(lambda p: p[1] * np.exp(-p[0] * (x - x0)) - y, [gamma, y[0]],
                           x_scale=[abs(gamma) + 1e-6, 1]).x
         gamma = float(p[0])
-    return gamma, omega, float(lags[use][0]), float(lags[use][-1]), int(use.sum())
+    return gamma, omega, float(x[0]), float(x[-1]), int(use.sum())
 
 
 def ensemble_relaxation(time, z, t0: float, t1: float | None = None, k: float | None = None,
-                        lag_min: float = 50.0, lag_max: float = 500.0, c_min: float = 0.1,
-                        min_points: int = 20, n_boot: int = 200, seed: int = 0) -> dict:
+                        lag_min: float = 50.0, lag_max: float | None = None, span: float = 2.0,
+                        c_min: float = 0.1, min_points: int = 20, n_boot: int = 200,
+                        seed: int = 0) -> dict:
     """How fast the stationary fluctuations of z relax, over t0 <= t <= t1.
 
     ``z``: (rows, replicas) at evenly spaced ``time``, real (the mean velocity u-bar(t): k =
     None) or complex (a density mode's amplitude: k its wave number, for the phase speed). The
-    replicas' mean autocorrelation, normalised to 1 at lag 0, is fitted by
-    :func:`relaxation_fit` (at least ``min_points`` lags, or ValueError); the fit's lag range is fixed from the full ensemble and the errors
-    are the spread over ``n_boot`` resamplings of the replicas, times sqrt(n / (n - 1)) (as in
-    :func:`ensemble_growth_rate`; on synthetic ensembles of 12-20 replicas x 2500 rows with a
-    fast part under the slow mode or without one, the damping's bias was below 8% and its
-    error's pull spread 0.95-1.10 (40 ensembles each); with 6 replicas the error is ~1.5x low). ``stationarity``: the mean power of z's second half of the
-    window over its first half; well above 1 (a growing mode) means the fluctuation is not
-    stationary and gamma is not its damping. Returns gamma (the damping rate: a mode's sigma
-    is -gamma), its error, 1 / gamma as ``relaxation_time``, the phase ``speed`` omega / k and
-    its error (complex z with k), the lag range, the number of replicas, the rms of z and the
-    ratio above."""
+    replicas' mean autocorrelation (pooled mean removed), normalised to 1 at lag 0, is fitted
+    by :func:`relaxation_fit` in two passes: the first from ``lag_min`` to where |C| falls below
+    ``c_min`` gives gamma_0; the second, whose value is returned, over lag_min ... lag_min +
+    ``span`` / gamma_0 (capped at ``lag_max``, default and at most half the window), without a cut: a cut at
+    |C| = c_min keeps only tail lags that fluctuated high and biased gamma ~10% low. The fit
+    must hold ``min_points`` lags and span at least half a relaxation time, else ValueError.
+    The lag range is then fixed and the errors are the spread over ``n_boot`` resamplings of
+    the replicas, times sqrt(n / (n - 1)) (as in :func:`ensemble_growth_rate`; 0: no errors).
+    On synthetic Ornstein-Uhlenbeck ensembles of 12-20 replicas x 2500 rows (damping 0.0017-
+    0.01, lag_min 0.3 wavelength, with or without a free-streaming part) the damping's bias was
+    within ~8% (+-5%), its scatter ~30% and the pulls' spread 1.1-1.4: the errors are 10-40%
+    low. With 6 replicas the error is ~1.5x low.
+    ``stationarity``: the mean power of z's second half of the window over its first half
+    (with its bootstrap error: ~0.15-0.2 for 12-20 replicas at these relaxation times); well
+    above 1 (a growing mode) means the fluctuation is not stationary and gamma is not its
+    damping. Returns gamma (the damping rate: a mode's sigma is -gamma), its error, 1 / gamma
+    as ``relaxation_time``, the phase ``speed`` omega / k and its error (complex z with k),
+    the lag range, the number of replicas, the rms of z and the ratio above."""
     t = np.asarray(time, float)
     z = np.asarray(z)
     if z.ndim != 2 or z.shape[0] != t.size:
         raise ValueError(f"z has shape {z.shape}: (rows, replicas) with {t.size} rows needed")
-    if not 0 < lag_min < lag_max:
+    if not (lag_min > 0 and (lag_max is None or lag_max > lag_min)):
         raise ValueError(f"lag_min = {lag_min}, lag_max = {lag_max}: allowed 0 < lag_min < lag_max")
-    if not 0 < c_min < 1:
-        raise ValueError(f"c_min = {c_min}: allowed 0 < c_min < 1")
+    if not 0 <= c_min < 1:
+        raise ValueError(f"c_min = {c_min}: allowed 0 <= c_min < 1")
+    if not span > 0:
+        raise ValueError(f"span = {span}: allowed > 0")
+    if int(n_boot) < 0 or int(n_boot) == 1:
+        raise ValueError(f"n_boot = {n_boot}: allowed 0 (no errors) or >= 2")
+    if k is not None and not (np.isfinite(k) and k > 0):
+        raise ValueError(f"k = {k}: allowed > 0")
     sel = (t >= t0) & (t <= (t[-1] if t1 is None else float(t1)))
     ts, zs = t[sel], z[sel]
     if ts.size < 10:
         raise ValueError(f"window t = {t0:g} ... {t1} holds {ts.size} rows: at least 10 are needed")
+    bad = ~np.all(np.isfinite(zs), axis=0)
+    if bad.any():
+        raise ValueError(f"replicas {np.flatnonzero(bad).tolist()} hold NaN or inf in t = {ts[0]:g} ... {ts[-1]:g}: "
+                         "leave them out or shorten the window")
     dt = np.diff(ts)
-    if not np.allclose(dt, dt[0], rtol=1e-6):
+    if not np.allclose(dt, dt[0], rtol=0.0, atol=1e-4 * abs(dt[0])) or dt[0] <= 0:
         raise ValueError("rows are not evenly spaced in time: the autocorrelation needs a constant row interval")
     dt = float(dt[0])
-    max_lag = min(ts.size - 1, int(np.ceil(lag_max / dt)))
+    lag_max = float(lag_max) if lag_max is not None else 0.5 * (ts[-1] - ts[0])
+    max_lag = min(ts.size // 2, int(np.ceil(lag_max / dt)))
     if max_lag * dt < lag_min:
-        raise ValueError(f"the window ({ts[-1] - ts[0]:g}) is shorter than lag_min = {lag_min:g}")
+        raise ValueError(f"half the window ({0.5 * (ts[-1] - ts[0]):g}) is shorter than lag_min = {lag_min:g}")
     lags = np.arange(max_lag + 1) * dt
-    cr = ensemble_autocorrelation(zs, max_lag)  # (replicas, lags)
-
-    def fit(c, lo=lag_min, hi=lag_max, cm=c_min):
-        c = c / c[0].real
-        return relaxation_fit(lags, c, lo, hi, cm)
-
+    cr = ensemble_autocorrelation(zs, max_lag, pooled_mean=True)  # (replicas, lags)
     c_mean = cr.mean(axis=0)
-    gamma, omega, lo, hi, pts = relaxation_fit(lags, c_mean / c_mean[0].real, lag_min, lag_max, c_min, min_points)
-    if not np.isfinite(gamma):
-        raise ValueError(f"the autocorrelation falls below c_min = {c_min} within {pts} rows after lag_min = "
-                         f"{lag_min:g}: too few lags to fit, at least min_points = {min_points} are needed (the "
-                         "fluctuation relaxes faster than lag_min)")
+    g0 = relaxation_fit(lags, c_mean / c_mean[0].real, lag_min, lag_max, c_min, min_points)[0]
+    if not np.isfinite(g0) or g0 <= 0:
+        raise ValueError(f"the autocorrelation falls below c_min = {c_min} within fewer than min_points = {min_points} "
+                         f"lags after lag_min = {lag_min:g}, or does not decay: nothing to fit (the fluctuation relaxes "
+                         "faster than lag_min, or the window is too short)")
+    hi_lag = min(float(lag_max), lags[-1], lag_min + span / g0)
+    gamma, omega, lo, hi, pts = relaxation_fit(lags, c_mean / c_mean[0].real, lag_min, hi_lag, 0.0, min_points)
+    if not np.isfinite(gamma) or gamma * (hi - lo) < 0.5:
+        raise ValueError(f"the fit over lags {lo:g} ... {hi:g} spans less than half a relaxation time (gamma = {gamma:.3g}): "
+                         "the window is too short for this mode (or lag_max too small)")
     n = cr.shape[0]
+    half = zs.shape[0] // 2
+    dev = np.abs(zs - zs.mean()) ** 2
+    p1r, p2r = dev[:half].mean(axis=0), dev[half:].mean(axis=0)  # per replica
     rng = np.random.default_rng(seed)
-    boot = np.array([fit(cr[rng.integers(0, n, n)].mean(axis=0), lo, hi + 0.5 * dt, 1e-300)[:2]
-                     for _ in range(int(n_boot))]) if n > 1 else np.empty((0, 2))
+    boot = []
+    for _ in range(int(n_boot)):
+        i = rng.integers(0, n, n)
+        cb = cr[i].mean(axis=0)
+        g, w = relaxation_fit(lags, cb / cb[0].real, lo, hi + 0.5 * dt, 0.0)[:2]
+        boot.append((g, w, p2r[i].mean() / p1r[i].mean()))
+    boot = np.array(boot).reshape(-1, 3)
     boot = boot[np.all(np.isfinite(boot), axis=1)]
     scale = np.sqrt(n / (n - 1)) if n > 1 else float("nan")
-    g_err = float(np.std(boot[:, 0], ddof=1) * scale) if len(boot) > 1 else float("nan")
-    half = zs.shape[0] // 2
-    p1 = float(np.mean(np.abs(zs[:half] - zs.mean(axis=0)) ** 2))
-    p2 = float(np.mean(np.abs(zs[half:] - zs.mean(axis=0)) ** 2))
-    out = {"gamma": gamma, "gamma_err": g_err, "relaxation_time": 1.0 / gamma if gamma > 0 else float("inf"),
+    err = (lambda j: float(np.std(boot[:, j], ddof=1) * scale)) if len(boot) > 1 else (lambda j: float("nan"))
+    p1, p2 = float(p1r.mean()), float(p2r.mean())
+    out = {"gamma": gamma, "gamma_err": err(0), "relaxation_time": 1.0 / gamma,
            "lag_lo": lo, "lag_hi": hi, "lag_points": pts, "t0": float(ts[0]), "t1": float(ts[-1]),
-           "replicas": int(n), "rms": float(np.sqrt(0.5 * (p1 + p2))), "stationarity": p2 / p1 if p1 > 0 else float("nan")}
+           "replicas": int(n), "rms": float(np.sqrt(0.5 * (p1 + p2))),
+           "stationarity": p2 / p1 if p1 > 0 else float("nan"), "stationarity_err": err(2)}
     if k is not None:
         out["speed"] = omega / float(k)
-        out["speed_err"] = float(np.std(boot[:, 1], ddof=1) * scale / float(k)) if len(boot) > 1 else float("nan")
+        out["speed_err"] = err(1) / float(k)
     return out
 
 
@@ -318,19 +347,45 @@ def mode_amplitude(density, m: int) -> np.ndarray:
     the mean, complex; |a_m|^2 is :func:`mode_power`. A profile moving at speed c turns as
     exp(-2 pi i m c t / L)."""
     f = np.fft.rfft(np.asarray(density, float), axis=-1)
-    if not 1 <= int(m) < f.shape[-1]:
-        raise ValueError(f"m = {m}: allowed 1 ... {f.shape[-1] - 1} for {np.shape(density)[-1]} bins")
+    if int(m) != m or not 1 <= int(m) < f.shape[-1]:
+        raise ValueError(f"m = {m}: allowed integers 1 ... {f.shape[-1] - 1} for {np.shape(density)[-1]} bins")
     return f[..., int(m)] / np.where(np.abs(f[..., 0]) > 0, f[..., 0], 1.0)
 
 
+#: a stable mode's fit starts this many wavelengths into the lags (free streaming at v_spread ~
+#: 1.5 and the faster branch have died out by ~3 / (k v_spread) = 0.32 wavelength)
+RELAX_LAG_PER_WAVELENGTH = 0.3
+
+
 def mode_relaxation(time, density, L: float, m: int, t0: float = 500.0, t1: float | None = None,
-                    **kw) -> dict:
+                    lag_min: float | None = None, systematic: bool = True, **kw) -> dict:
     """The damping rate gamma (= -sigma) and phase speed of density mode m of a batch in a
     stationary (stable) stage: :func:`ensemble_relaxation` of :func:`mode_amplitude` over
-    t0 <= t <= t1. ``density``: (rows, replicas, bins) along a box of length ``L``."""
+    t0 <= t <= t1. ``density``: (rows, replicas, bins) along a box of length ``L``. The fit
+    starts at ``lag_min`` (default RELAX_LAG_PER_WAVELENGTH x the wavelength, at least 10
+    rows); with ``systematic``, ``gamma_sys`` and ``speed_sys`` are the largest changes of
+    gamma and the speed when lag_min is x2/3 or x3/2 (a fit that fails there is skipped)."""
     dens = np.asarray(density, float)
     if dens.ndim != 3:
         raise ValueError(f"density has shape {dens.shape}: (rows, replicas, bins) needed")
+    if not (np.isfinite(L) and L > 0):
+        raise ValueError(f"L = {L}: allowed > 0")
+    a = mode_amplitude(dens, m)
     k = 2.0 * np.pi * int(m) / float(L)
-    r = ensemble_relaxation(time, mode_amplitude(dens, m), t0, t1, k=k, **kw)
-    return {"m": int(m), "wavelength": float(L) / int(m), "k": k, **r}
+    lam = float(L) / int(m)
+    dt = float(np.diff(np.asarray(time, float)[:2])[0]) if np.size(time) > 1 else 1.0
+    lm = max(10.0 * dt, RELAX_LAG_PER_WAVELENGTH * lam) if lag_min is None else float(lag_min)
+    r = ensemble_relaxation(time, a, t0, t1, k=k, lag_min=lm, **kw)
+    out = {"m": int(m), "wavelength": lam, "k": k, **r}
+    if systematic:
+        dg, dc = [], []
+        for f in (2.0 / 3.0, 1.5):
+            try:
+                s = ensemble_relaxation(time, a, t0, t1, k=k, lag_min=f * lm, **{**kw, "n_boot": 0})
+            except ValueError:
+                continue
+            dg.append(abs(s["gamma"] - r["gamma"]))
+            dc.append(abs(s["speed"] - r["speed"]))
+        out["gamma_sys"] = max(dg) if dg else float("nan")
+        out["speed_sys"] = max(dc) if dc else float("nan")
+    return out
