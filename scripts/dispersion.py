@@ -202,11 +202,31 @@ def main(argv=None):
           f"c0 = {fit['c0']:.3g}, nu = {fit['nu']:.3g}, chi2/dof = {fit['chi2_per_dof']:.2f} ({fit['dof']} dof)")
     for r, g, c in zip(fitrows, fit["sigma_model"], fit["speed_model"]):
         print(f"#   wavelength {r['wavelength']:6.0f}: sigma {r['sigma']:.2e} (model {g:.2e}), speed {r['speed']:.2f} (model {c:.2f})")
+    both_sides = rows + stable
+    diff = None
+    if stable and len(both_sides) >= 3:
+        # a description, not a model: sigma = sigma0 - D k^2 (a k-independent source less diffusion), against
+        # a k^2 - b k^4, the form a local continuum for a conserved density gives near its onset
+        kk = np.array([r["k"] for r in both_sides])
+        sg = np.array([r["sigma"] for r in both_sides])
+        er = np.array([max(r["sigma_err"], 1e-4) for r in both_sides])
+        (mD, s0), cov = np.polyfit(kk ** 2, sg, 1, w=1 / er, cov="unscaled")
+        chi = float(np.sum(((s0 + mD * kk ** 2 - sg) / er) ** 2) / (kk.size - 2))
+        A = np.stack([kk ** 2, -kk ** 4], axis=1) / er[:, None]
+        ab = np.linalg.lstsq(A, sg / er, rcond=None)[0]
+        chi4 = float(np.sum((A @ ab - sg / er) ** 2) / (kk.size - 2))
+        diff = {"sigma0": float(s0), "D": float(-mD), "sigma0_err": float(np.sqrt(cov[1, 1])),
+                "D_err": float(np.sqrt(cov[0, 0])), "chi2_per_dof": chi, "chi2_per_dof_k2k4": chi4,
+                "wavelength_c": float(2 * np.pi * np.sqrt(-mD / s0)) if s0 > 0 and mD < 0 else float("nan")}
+        print(f"# both sides ({kk.size} rows): sigma = sigma0 - D k^2 with sigma0 = {s0:.2e} +- {diff['sigma0_err']:.1e}, "
+              f"D = {-mD:.3g} +- {diff['D_err']:.2g}, chi2/dof = {chi:.2f}, zero at wavelength {diff['wavelength_c']:.0f}; "
+              f"a k^2 - b k^4: chi2/dof = {chi4:.2f}")
     if a.out:
         import matplotlib
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
-        fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(9, 3.6))
+        fig, axes = plt.subplots(1, 3 if diff else 2, figsize=(13.5 if diff else 9, 3.6))
+        ax1, ax2 = axes[0], axes[1]
         lam = np.array([r["wavelength"] for r in rows])
         ax1.errorbar(lam, [r["sigma"] for r in rows], yerr=[max(r["sigma_err"], 1e-4) for r in rows], fmt="o",
                      label="growth (ensemble power)")
@@ -237,6 +257,19 @@ def main(argv=None):
             ax.legend(fontsize=7)
         ax1.set_ylabel("growth rate sigma")
         ax2.set_ylabel("phase speed")
+        if diff:
+            ax3 = axes[2]
+            ax3.errorbar([r["k"] ** 2 for r in rows], [r["sigma"] for r in rows],
+                         yerr=[max(r["sigma_err"], 1e-4) for r in rows], fmt="o", label="growth")
+            ax3.errorbar([r["k"] ** 2 for r in stable], [r["sigma"] for r in stable],
+                         yerr=[r["sigma_err"] for r in stable], fmt="s", label="damping")
+            kq = np.linspace(0, max(r["k"] for r in both_sides) ** 2 * 1.05, 50)
+            ax3.plot(kq, diff["sigma0"] - diff["D"] * kq, "k--", lw=1,
+                     label=f"sigma0 - D k^2 (D = {diff['D']:.3g}, chi2/dof {diff['chi2_per_dof']:.1f})")
+            ax3.axhline(0, c="k", lw=0.5)
+            ax3.set_xlabel("k^2")
+            ax3.set_ylabel("sigma")
+            ax3.legend(fontsize=7)
         fig.tight_layout()
         fig.savefig(a.out, dpi=120)
         print(f"# figure: {a.out}")
