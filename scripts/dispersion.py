@@ -3,7 +3,7 @@
 
     python scripts/dispersion.py STORE [STORE ...] [--t0 300] [--p-max 0.04] [--min-wavelength 450]
                                  [--noise-n 0] [--fit-m 1] [--u0 3.21] [--dqdrho 2.15] [--out FIG]
-                                 [--stable STORE ...] [--stable-t0 500] [--stable-min-wavelength 150]
+                                 [--stable STORE ...] [--stable-t0 500] [--stable-min-wavelength 200]
                                  [--fit-stable]
 
 Stores (clustering runs' ``run.zarr``, one scene at several lengths L) are grouped by L. For
@@ -20,8 +20,8 @@ rho = 1 and sin theta = 0.45 on L = 150.3 by default: docs/results.md).
 The stable side (session 10): ``--stable`` stores are boxes whose modes do not grow (their
 mean power is stationary: a flat power says sigma <= 0, not its value). For each of their
 modes of wavelength >= ``--stable-min-wavelength``, the damping rate gamma and phase speed from
-the replicas' autocorrelation of the mode from ``--stable-t0`` on (mode_relaxation: Onsager's
-regression of the noise-driven fluctuation), entered as sigma = -gamma; rows whose power is
+the replicas' autocorrelation of the mode from ``--stable-t0`` on (mode_relaxation: a
+noise-driven linear mode's autocorrelation decays at the mode's rate), entered as sigma = -gamma; rows whose power is
 not stationary (second half of the window over the first > 1.5) are marked and left out of
 the figure and fit. Also each such box's relaxation time of the replicas' mean velocity
 u-bar(t): the k = 0 relaxation, which the Payne-Whitham model sets to its tau. ``--fit-stable``
@@ -40,10 +40,33 @@ import zarr
 from warpgran.analysis import dispersion as D
 
 
+def open_store(store):
+    """A run's zarr group, or a stop naming the path when it is not a run store."""
+    try:
+        g = zarr.open_group(store, mode="r")
+    except (FileNotFoundError, ValueError, KeyError) as e:
+        raise SystemExit(f"{store}: not a run store ({e}); give the run.zarr of a clustering run")
+    missing = [k for k in ("time", "density", "xbin") if k not in g] + ([] if "L" in g.attrs else ["attribute L"])
+    if missing:
+        raise SystemExit(f"{store}: a run store needs {', '.join(missing)}, which it does not hold")
+    return g
+
+
+def pool(L, runs):
+    """(time, density (rows, replicas, bins), xbin) of one length's stores pooled as one ensemble,
+    cut to the rows all of them hold; they must share their output times and bins."""
+    n = min(r[0].size for r in runs)
+    t, xbin = runs[0][0][:n], runs[0][2]
+    for r in runs[1:]:
+        if not (np.allclose(r[0][:n], t) and r[2].shape == xbin.shape and np.allclose(r[2], xbin)):
+            raise SystemExit(f"L = {L:g}: stores with different output times or bins cannot be pooled")
+    return t, np.concatenate([r[1][:n] for r in runs], axis=1), xbin
+
+
 def load(store):
     """(L, time, density (rows, replicas, bins), xbin, flowing disks per replica) of a store,
     cut to the rows every series holds (a killed run's last rows may be partial)."""
-    g = zarr.open_group(store, mode="r")
+    g = open_store(store)
     t, rho = np.asarray(g["time"], float), np.asarray(g["density"], float)
     n = min(t.size, rho.shape[0])
     per = int(g.attrs.get("n_disks", 0)) // max(1, rho.shape[1])
@@ -57,13 +80,7 @@ def measure(groups, t0, p_max, min_wavelength, t1_max=None, noise_n=0.0):
     rows = []
     for L in sorted(groups):
         runs = groups[L]
-        n = min(r[0].size for r in runs)
-        t = runs[0][0][:n]
-        xbin = runs[0][2]
-        for r in runs[1:]:  # pooled stores must share their rows and bins
-            if not (np.allclose(r[0][:n], t) and r[2].shape == xbin.shape and np.allclose(r[2], xbin)):
-                raise SystemExit(f"L = {L:g}: stores with different output times or bins cannot be pooled")
-        dens = np.concatenate([r[1][:n] for r in runs], axis=1)  # (rows, replicas, bins)
+        t, dens, xbin = pool(L, runs)  # dens: (rows, replicas, bins)
         noise = noise_n / runs[0][3] if noise_n > 0 and runs[0][3] > 0 else 0.0
         modes = range(1, int(L // min_wavelength) + 1)
         got = D.linear_stage(t, dens, xbin, L, modes=modes, t0=t0, p_max=p_max, t1_max=t1_max, noise=noise)
@@ -76,7 +93,7 @@ def measure(groups, t0, p_max, min_wavelength, t1_max=None, noise_n=0.0):
 def load_velocity(store):
     """(time, u-bar (rows, replicas)) of a store, or None for a store written before the
     ``velocity`` series (session 8)."""
-    g = zarr.open_group(store, mode="r")
+    g = open_store(store)
     if "velocity" not in g:
         return None
     t, u = np.asarray(g["time"], float), np.asarray(g["velocity"], float)
@@ -90,13 +107,7 @@ def measure_stable(groups, vel, t0, min_wavelength, nonstationary=1.5):
     u-bar (stores older than session 8 have none)."""
     rows, ubar = [], {}
     for L in sorted(groups):
-        runs = groups[L]
-        n = min(r[0].size for r in runs)
-        t = runs[0][0][:n]
-        for r in runs[1:]:  # pooled stores must share their rows and bins
-            if not (np.allclose(r[0][:n], t) and r[2].shape == runs[0][2].shape and np.allclose(r[2], runs[0][2])):
-                raise SystemExit(f"stable L = {L:g}: stores with different output times or bins cannot be pooled")
-        dens = np.concatenate([r[1][:n] for r in runs], axis=1)
+        t, dens, _ = pool(L, groups[L])
         for m in range(1, dens.shape[2] // 2 + 1):
             if L / m < min_wavelength:
                 break

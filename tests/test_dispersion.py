@@ -203,6 +203,8 @@ def test_the_script_names_a_bad_argument_and_its_range(capsys):
         with pytest.raises(SystemExit):
             mod.main(["nowhere.zarr"] + args)
         assert msg in capsys.readouterr().err
+    with pytest.raises(SystemExit, match="nowhere.zarr: not a run store"):  # a path that is no store stops by name
+        mod.main(["nowhere.zarr"])
 
 
 # -- the stable side: relaxation of stationary fluctuations (session 10) ---------------------------

@@ -36,11 +36,9 @@ import numpy as np
 
 
 def mode_power(density, m: int = 1) -> np.ndarray:
-    """P_m = |rho_m|^2 / |rho_0|^2 of the m-th Fourier mode over the last axis (bins along x)."""
-    f = np.fft.rfft(np.asarray(density, float), axis=-1)
-    if not 1 <= int(m) < f.shape[-1]:
-        raise ValueError(f"m = {m}: allowed 1 ... {f.shape[-1] - 1} for {np.shape(density)[-1]} bins")
-    return np.abs(f[..., int(m)]) ** 2 / np.maximum(np.abs(f[..., 0]) ** 2, 1e-300)
+    """P_m = |rho_m|^2 / |rho_0|^2 of the m-th Fourier mode over the last axis (bins along x):
+    |:func:`mode_amplitude`|^2."""
+    return np.abs(mode_amplitude(density, m)) ** 2
 
 
 def ensemble_growth_rate(time, power, t0: float, p_max: float = 0.04, t1_max: float | None = None,
@@ -290,7 +288,8 @@ def ensemble_relaxation(time, z, t0: float, t1: float | None = None, k: float | 
     sel = (t >= t0) & (t <= (t[-1] if t1 is None else float(t1)))
     ts, zs = t[sel], z[sel]
     if ts.size < 10:
-        raise ValueError(f"window t = {t0:g} ... {t1} holds {ts.size} rows: at least 10 are needed")
+        raise ValueError(f"window t = {t0:g} ... {t[-1] if t1 is None else t1:g} holds {ts.size} rows of the data's "
+                         f"t = {t[0]:g} ... {t[-1]:g}: at least 10 are needed")
     bad = ~np.all(np.isfinite(zs), axis=0)
     if bad.any():
         raise ValueError(f"replicas {np.flatnonzero(bad).tolist()} hold NaN or inf in t = {ts[0]:g} ... {ts[-1]:g}: "
