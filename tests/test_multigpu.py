@@ -21,13 +21,22 @@ def _job(args):
     return dev, t0, t1
 
 
+def _ready(barrier):
+    """Pool initializer: import what a job needs, then wait for every worker, so that the
+    workers' staggered start-up (spawn + imports, seconds on a loaded 2-core machine) is not
+    counted as a GPU idling while a job waits."""
+    import warpgran.devices  # noqa: F401
+
+    barrier.wait()
+
+
 @pytest.mark.parametrize("n_gpus,n_jobs,workers", [(3, 9, 3), (2, 6, 4)])
 def test_multigpu_device_assignment(tmp_path, n_gpus, n_jobs, workers):
     hold = 0.4
     ctx = mp.get_context("spawn")
     t_start = time.monotonic()
-    with ctx.Pool(workers) as pool:
-        res = pool.map(_job, [(str(tmp_path), n_gpus, hold)] * n_jobs)
+    with ctx.Pool(workers, initializer=_ready, initargs=(ctx.Barrier(workers),)) as pool:
+        res = pool.map(_job, [(str(tmp_path), n_gpus, hold)] * n_jobs, chunksize=1)
     wall = time.monotonic() - t_start
     assert {d for d, _, _ in res} == {f"cuda:{k}" for k in range(n_gpus)}  # every GPU used
     for k in range(n_gpus):  # never two jobs on one GPU at once
