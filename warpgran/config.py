@@ -117,6 +117,22 @@ class OutputConf:
 
 
 @dataclass
+class PerturbConf:
+    """A finite-amplitude velocity wave put on the flow at time ``t`` (between two steps): every
+    disk of replica r gets v_x += du_r cos(2 pi m x / L + phase), less the replica's mean kick (so
+    its mean velocity u-bar, eq. 6.6's flow, is unchanged). du_r = du[r % len(du)]: one batch probes
+    several amplitudes, each with the seeds of its own replicas. By continuity (eq. 5.1) the kick
+    grows the density mode m; whether that mode then decays at the linear damping rate or grows
+    into a cluster separates a linear instability from a finite-amplitude (subcritical) one
+    (docs/results.md, "Finite-amplitude response")."""
+
+    t: Optional[float] = None  # None: no perturbation
+    mode: int = 1  # m: wavelength L / m
+    du: list = field(default_factory=lambda: [0.0])  # velocity amplitudes, cycled over the replicas
+    phase: float = 0.0  # radians
+
+
+@dataclass
 class SweepConf:
     name: str = "none"
     description: str = ""
@@ -157,6 +173,7 @@ class Config:
     integrator: IntegratorConf = field(default_factory=IntegratorConf)
     run: RunConf = field(default_factory=RunConf)
     output: OutputConf = field(default_factory=OutputConf)
+    perturb: PerturbConf = field(default_factory=PerturbConf)
     sweep: SweepConf = field(default_factory=SweepConf)
     experiment: ExperimentConf = field(default_factory=ExperimentConf)
     # dem: soft disks (warpgran.engine); event_driven: inelastic hard disks (warpgran.event_driven).
@@ -288,7 +305,50 @@ def replica_table(cfg) -> list[dict]:
             for k in range(int(run.replicas)):
                 rows.append({"sin_theta": float(st), "rho": None if rho is None else float(rho),
                              "seed": int(run.seed) + k})
+    pt = cfg.get("perturb")
+    if pt is not None and pt.get("t") is not None:
+        du = perturb_amplitudes(pt)
+        for r, row in enumerate(rows):
+            row["perturb_du"] = du[r % len(du)]
     return rows
+
+
+def perturb_amplitudes(pt) -> list[float]:
+    """perturb.du as a list of finite floats (ParameterError naming it otherwise)."""
+    raw = pt.get("du")
+    items = [raw] if isinstance(raw, (int, float, str)) or raw is None else list(raw)
+    try:
+        du = [float(v) for v in items]
+    except (TypeError, ValueError):
+        raise ParameterError(f"perturb.du = {raw} is invalid: allowed a number or a list of numbers") from None
+    if not du or not all(math.isfinite(v) for v in du):
+        raise ParameterError(f"perturb.du = {raw} is invalid: allowed a non-empty list of finite numbers")
+    return du
+
+
+def check_perturb(cfg, scene) -> dict | None:
+    """The perturbation's settings checked against the run (None when perturb.t is null)."""
+    pt = cfg.get("perturb")
+    if pt is None or pt.get("t") is None:
+        return None
+    t = float(pt.t)
+    if not (math.isfinite(t) and 0 <= t < float(cfg.run.t_end)):
+        raise ParameterError(f"perturb.t = {pt.t} is invalid: allowed range is 0 <= t < run.t_end = {cfg.run.t_end}")
+    m = pt.get("mode", 1)
+    n_bins = max(1, int(round(scene.L / float(cfg.output.bin_width))))
+    if not (int(m) == m and 1 <= int(m) <= max(1, n_bins // 2)):
+        raise ParameterError(f"perturb.mode = {m} is invalid: allowed integers 1 ... {max(1, n_bins // 2)} "
+                             f"(half the {n_bins} density bins of L = {scene.L:.6g})")
+    phase = float(pt.get("phase", 0.0))
+    if not math.isfinite(phase):
+        raise ParameterError(f"perturb.phase = {pt.phase} is invalid: allowed a finite number (radians)")
+    if engine_of(cfg) != "dem":
+        raise ParameterError("perturb.t is invalid with engine=event_driven: the kick is built for the soft-disk "
+                             "engine; allowed: perturb.t=null, or engine=dem")
+    if cfg.scenario.kind not in ("slope", "gas"):
+        raise ParameterError(f"perturb.t is invalid for scenario.kind = {cfg.scenario.kind}: allowed only for the "
+                             "many-disk scenes (slope, gas)")
+    return {"t": t, "mode": int(m), "du": perturb_amplitudes(pt), "phase": phase}
 
 
 def engine_of(cfg) -> str:

@@ -779,6 +779,16 @@ class Simulation:
             "omega": self.w.numpy().astype(np.float64),
         }
 
+    def kick(self, dv) -> None:
+        """Add ``dv``, shape (n, 2), to the velocities between two steps (``perturb`` in the
+        config). The contact history, the Verlet list and the integrator's higher derivatives
+        (Gear's a and da/dt) are kept: the next step starts from the new velocity."""
+        dv = np.asarray(dv, dtype=np.float64)
+        if dv.shape != (self.n, 2) or not np.all(np.isfinite(dv)):
+            raise ParameterError(f"kick: dv must be finite with shape ({self.n}, 2), got {dv.shape}")
+        v = self.v.numpy().astype(np.float64) + dv
+        self.v.assign(wp.array(np.ascontiguousarray(v.astype(self._np_real)), dtype=self.k.vec2, device="cpu"))
+
     def evaluate_forces(self) -> tuple[np.ndarray, np.ndarray]:
         """Contact forces and torques at the current state, without advancing anything.
 

@@ -159,9 +159,14 @@ def _simulate(cfg, run_dir: str, stop_after_rows: int | None = None) -> dict:
         log.info("engine=event_driven: %s", mat.describe())
     else:
         scene, mat, kwargs = C.build(cfg)
+        perturb = C.check_perturb(cfg, scene)
         sim = Simulation(scene, mat, **kwargs)  # validates dt and device before any kernel runs
         log.info("physics: %s", ", ".join(f"{k}={v}" for k, v in sim.physics.items()))
+    if C.engine_of(cfg) == "event_driven":
+        perturb = C.check_perturb(cfg, scene)  # (refuses one: the kick is the soft-disk engine's)
     total = int(round(cfg.run.t_end / sim.dt))
+    # the step of the kick (none: -1); a resumed run past it, or one whose store says it was given, skips it
+    step_kick = int(round(perturb["t"] / sim.dt)) if perturb else -1
     n_every = max(1, int(round(cfg.output.every / sim.dt)))
     # snapshots every k rows (the snapshot cadence is rounded to a multiple of the row cadence)
     rows_per_snap = max(1, int(round(cfg.output.snapshot_every / cfg.output.every))) if cfg.output.snapshot_every > 0 else 0
@@ -289,9 +294,17 @@ def _simulate(cfg, run_dir: str, stop_after_rows: int | None = None) -> dict:
         progress = Progress(cfg.output.progress, total, sim.dt, cfg.output.log_every_s, start_step=sim.step)
         t_flush = t_ckpt = time.perf_counter()
         rows = 0
+        if step_kick == sim.step and not store.attrs.get("perturbed"):
+            _kick(sim, scene, perturb, store)  # at t = 0 (or a resumed run stopped right at it)
         while sim.step < total:
             target = min(total, (sim.step // n_every + 1) * n_every)
+            if sim.step < step_kick < target:
+                target = step_kick  # (a kick between two rows: no row is written there)
             sim.run(target - sim.step)
+            if sim.step == step_kick and not store.attrs.get("perturbed"):
+                _kick(sim, scene, perturb, store)
+                if sim.step % n_every:
+                    continue
             st, e_now, e_rep, obs = record_row()
             rows += 1
             decided = False
@@ -430,6 +443,25 @@ def resumed_run_dir(path: str) -> str:
     """The run directory that ``resume=path`` continues (path may name its run.zarr)."""
     p = path.rstrip("/")
     return p[:-len(STORE)].rstrip("/") if p.endswith(STORE) else path
+
+
+def _kick(sim, scene, perturb: dict, store) -> None:
+    """Give the ``perturb`` velocity wave (config.PerturbConf): v_x += du_r cos(2 pi m x / L + phase)
+    for every disk of replica r, less the replica's mean kick, and mark the store (its attribute
+    ``perturbed``: the time, mode, phase and each replica's du)."""
+    x = sim.state()["x"][:, 0]
+    rep = scene.replica
+    R = scene.n_replicas
+    du = np.array([perturb["du"][r % len(perturb["du"])] for r in range(R)])
+    wave = np.cos(2.0 * np.pi * perturb["mode"] * x / scene.L + perturb["phase"])
+    mean = np.bincount(rep, weights=wave, minlength=R) / np.maximum(scene.counts(), 1)
+    dv = np.zeros((sim.n, 2))
+    dv[:, 0] = du[rep] * (wave - mean[rep])
+    sim.kick(dv)
+    store.set_attrs(perturbed={"t": sim.time, "step": sim.step, "mode": perturb["mode"], "phase": perturb["phase"],
+                               "du_replica": du.tolist()})
+    log.info("perturb: velocity wave m = %d given at t = %.6g (du = %s over the replicas)", perturb["mode"],
+             sim.time, ", ".join(f"{v:g}" for v in perturb["du"]))
 
 
 def _resume_config(path: str, extend: float | None = None, overrides=()):

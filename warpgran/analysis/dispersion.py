@@ -388,3 +388,95 @@ def mode_relaxation(time, density, L: float, m: int, t0: float = 500.0, t1: floa
         out["gamma_sys"] = max(dg) if dg else float("nan")
         out["speed_sys"] = max(dc) if dc else float("nan")
     return out
+
+
+#: a kicked mode counts as a cluster when its amplitude |a_m| ends above this (chapter6.BATCH_ONSET_A)
+KICK_CLUSTER_A = 0.3
+
+
+def kick_response(time, density, L: float, m: int, t_kick: float, du_replica, noise_window: float = 200.0,
+                  fit_window: float = 300.0, end_window: float = 100.0, n_boot: int = 200,
+                  seed: int = 0) -> list[dict]:
+    """The density mode m's response to a velocity wave given at ``t_kick`` (run.py's
+    ``perturb``: v_x += du cos(2 pi m x / L)), one row per amplitude du (sorted).
+
+    By continuity (eq. 5.1) the kick drives the density mode with one phase in every replica,
+    while the noise's phases are random. So the group's mean complex amplitude
+    <a_m>(t) (:func:`mode_amplitude`, averaged over its replicas) is the deterministic response,
+    with the noise cut by 1/sqrt(replicas): after its peak a linear mode relaxes as
+    exp((sigma - i omega) t) whatever the amplitude. ``rate`` is sigma, the least-squares slope
+    of ln|<a_m>| over ``fit_window`` from its peak within the first ``fit_window`` after the
+    kick (for a growing mode, that window's end; the fit is cut where |<a_m>| falls below three times
+    the noise floor (P_noise / replicas)^(1/2), with P_noise the mean power over
+    ``noise_window`` before the kick, every group pooled); ``speed`` = omega L / (2 pi m) from
+    the phase over the same span; both with bootstrap errors over the group's replicas. A rate
+    that depends on du (decay for small kicks, growth for large ones) marks a finite-amplitude,
+    subcritical instability; one rate for every du, the linear regime, where it equals the
+    stable mode's damping of :func:`mode_relaxation` (Onsager's regression).
+
+    ``density``: (rows, replicas, bins) along a box of length ``L``; ``du_replica``: each
+    replica's amplitude. Each row: du, replicas, peak_amplitude (|<a_m>| at its peak), t_peak
+    (time after the kick), rate, rate_err, speed, speed_err, fit_span, final_amplitude (mean
+    |a_m| over the last ``end_window``), clustered (replicas whose mean |a_m| there exceeds
+    KICK_CLUSTER_A), noise_amplitude (P_noise^(1/2)), and for plots ``coherent`` (|<a_m>| at
+    every row) and ``rms`` (<|a_m|^2>^(1/2)).
+    """
+    t = np.asarray(time, float)
+    dens = np.asarray(density, float)
+    du_rep = np.asarray(du_replica, float)
+    if dens.ndim != 3 or dens.shape[0] != t.size or dens.shape[1] != du_rep.size:
+        raise ValueError(f"density {dens.shape}, time {t.shape}, du_replica {du_rep.shape}: "
+                         "(rows, replicas, bins), (rows,) and (replicas,) needed")
+    if not (t[0] + noise_window <= t_kick < t[-1] - end_window):
+        raise ValueError(f"t_kick = {t_kick}: allowed {t[0] + noise_window:g} <= t_kick < {t[-1] - end_window:g} "
+                         f"(noise_window = {noise_window:g} before it, end_window = {end_window:g} after, within the "
+                         f"data's t = {t[0]:g} ... {t[-1]:g})")
+    a = mode_amplitude(dens, m)  # (rows, replicas), complex
+    p = np.abs(a) ** 2
+    before = (t >= t_kick - noise_window) & (t < t_kick)
+    p_noise = float(np.mean(p[before]))
+    ia = np.flatnonzero(t >= t_kick)
+    end = t >= t[-1] - end_window
+    rng = np.random.default_rng(seed)
+
+    def fit(z):
+        """(sigma, speed, peak index, span) of a group's mean complex amplitude z (rows,)."""
+        amp = np.abs(z)
+        first = ia[t[ia] <= t_kick + fit_window]  # the peak within the first window (a growing mode: its end)
+        i0 = first[int(np.argmax(amp[first]))]
+        sel = (t >= t[i0]) & (t <= t[i0] + fit_window)
+        floor = 3.0 * np.sqrt(p_noise / n)
+        low = np.flatnonzero(sel & (amp <= floor))
+        if low.size:
+            sel &= t < t[low[0]]
+        if sel.sum() < 3:
+            return np.nan, np.nan, i0, 0.0
+        tt = t[sel]
+        sigma = float(np.polyfit(tt, np.log(amp[sel]), 1)[0])
+        turn = float(np.polyfit(tt, np.unwrap(np.angle(z[sel])), 1)[0])
+        return sigma, -turn * float(L) / (2.0 * np.pi * int(m)), i0, float(tt[-1] - tt[0])
+
+    rows = []
+    for du in np.unique(du_rep):
+        idx = np.flatnonzero(du_rep == du)
+        n = idx.size
+        z = a[:, idx].mean(axis=1)
+        sigma, speed, i0, span = fit(z)
+        boots = []
+        if n > 1 and np.isfinite(sigma):
+            for _ in range(n_boot):
+                b = fit(a[:, rng.choice(idx, n)].mean(axis=1))
+                if np.isfinite(b[0]):
+                    boots.append(b[:2])
+        boots = np.array(boots).reshape(-1, 2)
+        final = np.abs(a[end][:, idx]).mean(axis=0)
+        rows.append({
+            "du": float(du), "replicas": int(n), "peak_amplitude": float(np.abs(z[i0])),
+            "t_peak": float(t[i0] - t_kick), "rate": sigma,
+            "rate_err": float(np.std(boots[:, 0])) if len(boots) > 2 else np.nan,
+            "speed": speed, "speed_err": float(np.std(boots[:, 1])) if len(boots) > 2 else np.nan,
+            "fit_span": span, "final_amplitude": float(final.mean()),
+            "clustered": int(np.sum(final > KICK_CLUSTER_A)), "noise_amplitude": float(np.sqrt(p_noise)),
+            "coherent": np.abs(z), "rms": np.sqrt(p[:, idx].mean(axis=1)),
+        })
+    return rows
