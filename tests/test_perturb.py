@@ -26,8 +26,11 @@ def test_kick_is_the_velocity_wave_less_its_mean_and_leaves_du0_untouched(tmp_pa
     unkicked run, before and after; u-bar is unchanged by the kick."""
     ref, kicked = tmp_path / "ref", tmp_path / "kick"
     simulate(registry.compose("clustering", BASE + ["run.replicas=2"]), str(ref))
-    simulate(registry.compose("clustering", BASE + ["run.replicas=2", "perturb.t=1.5", "perturb.du=[0,0.8]",
-                                                    "perturb.mode=2", "perturb.phase=0.3"]), str(kicked))
+    m = simulate(registry.compose("clustering", BASE + ["run.replicas=2", "perturb.t=1.5", "perturb.du=[0,0.8]",
+                                                        "perturb.mode=2", "perturb.phase=0.3"]), str(kicked))
+    # the analysis reads the batch by amplitude, not as one ensemble
+    assert m["kick_du"] == [0.0, 0.8] and m["kick_replicas"] == [1, 1] and m["kick_mode"] == 2
+    assert "linear_growth_rate" not in m and "stable_damping_rate" not in m
     a, b = _open(ref), _open(kicked)
     assert b.attrs["perturbed"]["du_replica"] == [0.0, 0.8] and b.attrs["perturbed"]["t"] == pytest.approx(1.5)
     assert [r["perturb_du"] for r in b.attrs["replicas"]] == [0.0, 0.8]

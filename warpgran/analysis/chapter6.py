@@ -334,9 +334,14 @@ def clustering(run_dir, store_path, cfg, mat) -> dict:
                 "onset_time": t_on, "onset_threshold": thr})
     out = _batch_onsets(out, onsets, t, a_all)
     out.update(_kinematics(ds, t, a_all, onsets, run_dir, plt))
-    out.update(_linear_stage(t, dens, ds["xbin"].values, float(ds.attrs["L"])))
-    if not out.get("replicas_clustered"):
-        out.update(_stable_stage(t, dens, float(ds.attrs["L"])))
+    if ds.attrs.get("perturbed"):
+        # a kicked batch mixes amplitudes: its replicas are no one ensemble for the linear or the
+        # stable stage; each amplitude's response instead
+        out.update(_kick_stage(t, dens, float(ds.attrs["L"]), ds.attrs["perturbed"]))
+    else:
+        out.update(_linear_stage(t, dens, ds["xbin"].values, float(ds.attrs["L"])))
+        if not out.get("replicas_clustered"):
+            out.update(_stable_stage(t, dens, float(ds.attrs["L"])))
     # snapshots at the thesis' times (t = 0, 1500, 5000), scaled to this run's length
     snap_t = ds["snap_time"].values if "snap_time" in ds else np.zeros(0)
     if snap_t.size == 0:
@@ -474,6 +479,37 @@ def _stable_stage(t, dens, L) -> dict:
             "stable_window": [r["t0"], r["t1"]], "stable_lags": [r["lag_lo"], r["lag_hi"]],
             "stable_stationarity": r["stationarity"], "stable_stationarity_err": r["stationarity_err"],
             "stable_replicas": r["replicas"]}
+
+
+def _kick_stage(t, dens, L, kick) -> dict:
+    """A kicked batch's response by amplitude (config ``perturb``; dispersion.kick_response):
+    lists over the sorted amplitudes ``kick_du`` of the coherent response's rate and speed
+    (with bootstrap errors), its peak, and the replicas that end clustered. The windows shrink
+    to what the run holds (noise: up to 200 before the kick; fit: up to 300; end: the last
+    100, at most a tenth of the time after the kick)."""
+    from .dispersion import kick_response
+
+    t_kick = float(kick["t"])
+    after = float(t[-1]) - t_kick
+    noise = min(200.0, t_kick - float(t[0]))
+    if noise <= 0 or after <= 0:
+        return {}
+    try:
+        rows = kick_response(t, dens, L, int(kick["mode"]), t_kick, kick["du_replica"], noise_window=noise,
+                             fit_window=min(300.0, 0.5 * after), end_window=min(100.0, 0.1 * after))
+    except ValueError:
+        return {}
+
+    def clean(v):
+        return None if not np.isfinite(v) else float(v)
+
+    out = {"kick_t": t_kick, "kick_mode": int(kick["mode"]), "kick_noise_amplitude": rows[0]["noise_amplitude"]}
+    for key, name in (("du", "kick_du"), ("replicas", "kick_replicas"), ("rate", "kick_rate"),
+                      ("rate_err", "kick_rate_err"), ("speed", "kick_speed"), ("speed_err", "kick_speed_err"),
+                      ("peak_amplitude", "kick_peak_amplitude"), ("t_peak", "kick_t_peak"),
+                      ("clustered", "kick_clustered")):
+        out[name] = [int(r[key]) if key in ("replicas", "clustered") else clean(r[key]) for r in rows]
+    return out
 
 
 #: fixed threshold of A(t) for comparing the onsets of a batch (uniform flow: A ~ 0.06 at
