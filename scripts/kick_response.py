@@ -6,12 +6,13 @@ docs/results.md, "Finite-amplitude response", session 11.)
                                     [--end-window 100] [--out FIG]
 
 Stores: clustering runs' ``run.zarr`` given a ``perturb`` kick (``perturb.t=T
-'perturb.du=[...]'``: each replica's amplitude is in the store's ``perturbed`` attribute).
-Stores of one box length, kick time and mode are pooled (their replicas keep their own du).
-For each du: the coherent response |<a_m>| (the replicas' mean complex mode amplitude: the
+'perturb.amplitude=[...]'``, ``perturb.kind=velocity|density``: each replica's amplitude is in
+the store's ``perturbed`` attribute; ``+experiment=kick_response`` is such a run). Stores of one
+box length, kick kind, time and mode are pooled (their replicas keep their own amplitude A).
+For each A: the coherent response |<a_m>| (the replicas' mean complex mode amplitude: the
 noise's random phases average out), its rate sigma and phase speed after the peak with
 bootstrap errors, and how many replicas end as clusters (|a_m| > 0.3). A figure shows |<a_m>|(t)
-by du (log axis) and each replica's |a_m|(t).
+by A (log axis) and each replica's |a_m|(t).
 """
 
 import argparse
@@ -24,10 +25,11 @@ import numpy as np
 import zarr
 
 from warpgran.analysis import dispersion as D
+from warpgran.analysis.chapter6 import kick_amplitudes
 
 
 def load(store):
-    """(key (L, t_kick, mode), time, density (rows, replicas, bins), du per replica) of a kicked
+    """(key (L, kind, t_kick, mode), time, density (rows, replicas, bins), amplitude per replica) of a kicked
     run's store, cut to the rows every series holds."""
     try:
         g = zarr.open_group(store, mode="r")
@@ -37,10 +39,13 @@ def load(store):
     if not kick:
         given = (g.attrs.get("config") or {}).get("perturb", {}).get("t")
         why = "its run has not reached the kick yet" if given is not None else "it was run without perturb.t"
-        raise SystemExit(f"{store}: no perturbed attribute ({why}); run with perturb.t=T 'perturb.du=[...]'")
+        raise SystemExit(f"{store}: no perturbed attribute ({why}); run with perturb.t=T 'perturb.amplitude=[...]'")
     t, rho = np.asarray(g["time"], float), np.asarray(g["density"], float)
     n = min(t.size, rho.shape[0])
-    return (float(g.attrs["L"]), float(kick["t"]), int(kick["mode"])), t[:n], rho[:n], np.asarray(kick["du_replica"])
+    # (stores of different phases would cancel: each is its own group)
+    key = (float(g.attrs["L"]), str(kick.get("kind", "velocity")), float(kick["t"]), int(kick["mode"]),
+           float(kick.get("phase", 0.0)))
+    return key, t[:n], rho[:n], np.asarray(kick_amplitudes(kick), float)
 
 
 def main(argv=None):
@@ -53,8 +58,8 @@ def main(argv=None):
     args = ap.parse_args(argv)
     groups = {}
     for s in args.stores:
-        key, t, rho, du = load(s)
-        groups.setdefault(key, []).append((t, rho, du))
+        key, t, rho, amp = load(s)
+        groups.setdefault(key, []).append((t, rho, amp))
     results = {}
     for key, runs in sorted(groups.items()):
         n = min(r[0].size for r in runs)
@@ -62,22 +67,24 @@ def main(argv=None):
         if any(not np.allclose(r[0][:n], t) or r[1].shape[2] != runs[0][1].shape[2] for r in runs):
             raise SystemExit(f"L = {key[0]:g}: stores with different output times or bins cannot be pooled")
         dens = np.concatenate([r[1][:n] for r in runs], axis=1)
-        du = np.concatenate([r[2] for r in runs])
-        L, t_kick, m = key
+        amp = np.concatenate([r[2] for r in runs])
+        L, kind, t_kick, m, _ = key
         try:
-            rows = D.kick_response(t, dens, L, m, t_kick, du, noise_window=args.noise_window,
+            rows = D.kick_response(t, dens, L, m, t_kick, amp, noise_window=args.noise_window,
                                    fit_window=args.fit_window, end_window=args.end_window)
         except ValueError as e:
             raise SystemExit(f"L = {L:g}: {e}")
-        results[key] = (t, dens, du, rows)
-        print(f"# L = {L:g}, mode {m} (wavelength {L / m:.4g}), kick at t = {t_kick:g}, data to t = {t[-1]:g}; "
+        results[key] = (t, dens, amp, rows)
+        print(f"# L = {L:g}, mode {m} (wavelength {L / m:.4g}), {kind} kick at t = {t_kick:g}, data to t = {t[-1]:g}; "
               f"noise |a| = {rows[0]['noise_amplitude']:.3g}")
-        print(f"{'du':>6} {'n':>3} {'peak|<a>|':>10} {'t_peak':>7} {'sigma':>10} {'+-':>8} {'speed':>6} {'+-':>5} "
-              f"{'span':>5} {'final|a|':>8} {'clustered':>9}")
+        print(f"{'A':>6} {'n':>3} {'peak|<a>|':>10} {'t_peak':>7} {'stage':>6} {'sigma':>10} {'+-':>8} "
+              f"{'power rate':>10} {'+-':>8} {'speed':>6} {'+-':>5} {'span':>5} {'final|a|':>8} {'clustered':>9}")
         for r in rows:
-            print(f"{r['du']:6.3g} {r['replicas']:3d} {r['peak_amplitude']:10.4f} {r['t_peak']:7.0f} {r['rate']:10.3e} "
-                  f"{r['rate_err']:8.1e} {r['speed']:6.3f} {r['speed_err']:5.2f} {r['fit_span']:5.0f} "
-                  f"{r['final_amplitude']:8.3f} {r['clustered']:4d}/{r['replicas']}")
+            lab = r["amplitude"] if isinstance(r["amplitude"], str) else f"{r['amplitude']:g}"
+            print(f"{lab:>6} {r['replicas']:3d} {r['peak']:10.4f} {r['t_peak']:7.0f} {r['stage']:>6} {r['rate']:10.3e} "
+                  f"{r['rate_err']:8.1e} {r['power_rate']:10.3e} {r['power_rate_err']:8.1e} {r['speed']:6.3f} "
+                  f"{r['speed_err']:5.2f} {r['fit_span']:5.0f} {r['final_amplitude']:8.3f} "
+                  f"{r['clustered']:4d}/{r['replicas']}")
     if args.out:
         import matplotlib
 
@@ -85,18 +92,20 @@ def main(argv=None):
         import matplotlib.pyplot as plt
 
         fig, axes = plt.subplots(len(results), 2, figsize=(11, 3.8 * len(results)), squeeze=False)
-        for (key, (t, dens, du, rows)), (a0, a1) in zip(results.items(), axes):
-            L, t_kick, m = key
+        for (key, (t, dens, amp, rows)), (a0, a1) in zip(results.items(), axes):
+            L, kind, t_kick, m, _ = key
             amps = np.abs(D.mode_amplitude(dens, m))
             colors = plt.cm.viridis(np.linspace(0, 0.9, len(rows)))
             for r, c in zip(rows, colors):
+                if isinstance(r["amplitude"], str):
+                    continue  # the pooled row is per unit amplitude: not on this axis
                 a0.semilogy(t - t_kick, np.maximum(r["coherent"], 1e-4), color=c,
-                            label=f"du = {r['du']:g} ({r['clustered']}/{r['replicas']} clustered)")
-                for j in np.flatnonzero(du == r["du"]):
+                            label=f"A = {r['amplitude']:g} ({r['clustered']}/{r['replicas']} clustered)")
+                for j in np.flatnonzero(amp == r["amplitude"]):
                     a1.plot(t - t_kick, amps[:, j], color=c, lw=0.7)
             a0.axhline(rows[0]["noise_amplitude"], color="0.5", ls=":", label="noise |a| (before the kick)")
             a0.set(xlabel="t - t_kick", ylabel=f"|<a_{m}>| over the replicas",
-                   title=f"L = {L:g}: coherent response of mode {m}")
+                   title=f"L = {L:g}: coherent response of mode {m} to a {kind} kick")
             a0.legend(fontsize=7)
             a1.axhline(D.KICK_CLUSTER_A, color="0.5", ls="--")
             a1.set(xlabel="t - t_kick", ylabel=f"|a_{m}| of each replica", title="each replica")

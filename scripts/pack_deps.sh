@@ -11,7 +11,7 @@ rm -rf "$dest"; mkdir -p "$dest/pure"
 ver() { python3 -c "import importlib.metadata as m; print(m.version('$1'))"; }
 pins=""
 for p in zarr numcodecs donfig crc32c google-crc32c msgspec hydra-core omegaconf PyYAML packaging \
-         typing_extensions tqdm; do
+         typing_extensions tqdm hydra-joblib-launcher joblib cloudpickle; do
   v=$(ver "$p" 2>/dev/null || true)
   pins="$pins $p${v:+==$v}"
 done

@@ -118,17 +118,19 @@ class OutputConf:
 
 @dataclass
 class PerturbConf:
-    """A finite-amplitude velocity wave put on the flow at time ``t`` (between two steps): every
-    disk of replica r gets v_x += du_r cos(2 pi m x / L + phase), less the replica's mean kick (so
-    its mean velocity u-bar, eq. 6.6's flow, is unchanged). du_r = du[r % len(du)]: one batch probes
-    several amplitudes, each with the seeds of its own replicas. By continuity (eq. 5.1) the kick
-    grows the density mode m; whether that mode then decays at the linear damping rate or grows
-    into a cluster separates a linear instability from a finite-amplitude (subcritical) one
-    (docs/results.md, "Finite-amplitude response")."""
+    """A finite perturbation of the density mode m given once, between two steps, at time ``t``
+    (warpgran.perturb): ``kind=velocity``, the wave v_x += A cos(2 pi m x / L + phase) less the
+    replica's mean (u-bar unchanged; by continuity, eq. 5.1, it drives the density mode), or
+    ``kind=density``, the displacement that makes the density n (1 + A cos(2 pi m x / L + phase)).
+    Replica r takes A = amplitude[r % len(amplitude)]: one batch probes several amplitudes, each
+    with the seeds of its own replicas. Whether the mode then decays at the linear damping rate
+    or grows into a cluster separates a linear instability from a finite-amplitude (subcritical)
+    one (docs/results.md, "Finite-amplitude response")."""
 
     t: Optional[float] = None  # None: no perturbation
+    kind: str = "velocity"  # velocity | density
     mode: int = 1  # m: wavelength L / m
-    du: list = field(default_factory=lambda: [0.0])  # velocity amplitudes, cycled over the replicas
+    amplitude: list = field(default_factory=lambda: [0.0])  # cycled over the replicas (density: |A| < 1)
     phase: float = 0.0  # radians
 
 
@@ -307,23 +309,27 @@ def replica_table(cfg) -> list[dict]:
                              "seed": int(run.seed) + k})
     pt = cfg.get("perturb")
     if pt is not None and pt.get("t") is not None:
-        du = perturb_amplitudes(pt)
+        amp = perturb_amplitudes(pt)
         for r, row in enumerate(rows):
-            row["perturb_du"] = du[r % len(du)]
+            row["perturb_amplitude"] = amp[r % len(amp)]
     return rows
 
 
 def perturb_amplitudes(pt) -> list[float]:
-    """perturb.du as a list of finite floats (ParameterError naming it otherwise)."""
-    raw = pt.get("du")
+    """perturb.amplitude as a list of finite floats (ParameterError naming it otherwise)."""
+    raw = pt.get("amplitude")
     items = [raw] if isinstance(raw, (int, float, str)) or raw is None else list(raw)
     try:
-        du = [float(v) for v in items]
+        amp = [float(v) for v in items]
     except (TypeError, ValueError):
-        raise ParameterError(f"perturb.du = {raw} is invalid: allowed a number or a list of numbers") from None
-    if not du or not all(math.isfinite(v) for v in du):
-        raise ParameterError(f"perturb.du = {raw} is invalid: allowed a non-empty list of finite numbers")
-    return du
+        raise ParameterError(f"perturb.amplitude = {raw} is invalid: allowed a list of numbers") from None
+    if not amp or not all(math.isfinite(v) for v in amp):
+        raise ParameterError(f"perturb.amplitude = {raw} is invalid: allowed a non-empty list of finite numbers")
+    kind = pt.get("kind", "velocity")
+    if kind == "density" and not all(abs(v) < 1 for v in amp):
+        raise ParameterError(f"perturb.amplitude = {raw} is invalid for kind=density: allowed |A| < 1 (the relative "
+                             "density amplitude; at |A| >= 1 the displacement folds the flow over itself)")
+    return amp
 
 
 def check_perturb(cfg, scene) -> dict | None:
@@ -336,9 +342,20 @@ def check_perturb(cfg, scene) -> dict | None:
         raise ParameterError(f"perturb.t = {pt.t} is invalid: allowed range is 0 <= t < run.t_end = {cfg.run.t_end}")
     m = pt.get("mode", 1)
     n_bins = max(1, int(round(scene.L / float(cfg.output.bin_width))))
-    if not (int(m) == m and 1 <= int(m) <= max(1, n_bins // 2)):
-        raise ParameterError(f"perturb.mode = {m} is invalid: allowed integers 1 ... {max(1, n_bins // 2)} "
-                             f"(half the {n_bins} density bins of L = {scene.L:.6g})")
+    m_max = max(1, (n_bins - 1) // 2)  # below the density bins' Nyquist mode, which has no phase
+    if not (int(m) == m and 1 <= int(m) <= m_max):
+        raise ParameterError(f"perturb.mode = {m} is invalid: allowed integers 1 ... {m_max} "
+                             f"(below half the {n_bins} density bins of L = {scene.L:.6g})")
+    if cfg.run.get("stop_when", "none") != "none":
+        raise ParameterError(f"perturb.t is invalid with run.stop_when = {cfg.run.stop_when}: a run that may stop "
+                             "before its kick, or freeze replicas that the kick would wake; allowed: run.stop_when=none")
+    if cfg.scenario.get("sin_theta_values") is not None or cfg.scenario.get("rho_values") is not None:
+        raise ParameterError("perturb.t is invalid with scenario.sin_theta_values or rho_values: a kicked batch's "
+                             "replicas must share their physics (they are grouped by amplitude only); allowed: "
+                             "run.replicas copies of one scene")
+    kind = pt.get("kind", "velocity")
+    if kind not in ("velocity", "density"):
+        raise ParameterError(f"perturb.kind = {kind!r} is invalid: allowed velocity, density")
     phase = float(pt.get("phase", 0.0))
     if not math.isfinite(phase):
         raise ParameterError(f"perturb.phase = {pt.phase} is invalid: allowed a finite number (radians)")
@@ -348,7 +365,7 @@ def check_perturb(cfg, scene) -> dict | None:
     if cfg.scenario.kind not in ("slope", "gas"):
         raise ParameterError(f"perturb.t is invalid for scenario.kind = {cfg.scenario.kind}: allowed only for the "
                              "many-disk scenes (slope, gas)")
-    return {"t": t, "mode": int(m), "du": perturb_amplitudes(pt), "phase": phase}
+    return {"t": t, "kind": kind, "mode": int(m), "amplitude": perturb_amplitudes(pt), "phase": phase}
 
 
 def engine_of(cfg) -> str:

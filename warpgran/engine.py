@@ -789,6 +789,17 @@ class Simulation:
         v = self.v.numpy().astype(np.float64) + dv
         self.v.assign(wp.array(np.ascontiguousarray(v.astype(self._np_real)), dtype=self.k.vec2, device="cpu"))
 
+    def set_positions(self, x) -> None:
+        """Move the disks to ``x``, shape (n, 2), between two steps (``perturb.kind=density``).
+        The Verlet list is rebuilt before the next force evaluation (its reference positions
+        are the old ones, so the displacement check asks for it too); contact history is kept
+        for the pairs still in contact."""
+        x = np.asarray(x, dtype=np.float64)
+        if x.shape != (self.n, 2) or not np.all(np.isfinite(x)):
+            raise ParameterError(f"set_positions: x must be finite with shape ({self.n}, 2), got {x.shape}")
+        self.x.assign(wp.array(np.ascontiguousarray(x.astype(self._np_real)), dtype=self.k.vec2, device="cpu"))
+        self.rebuild_flag.fill_(1)
+
     def evaluate_forces(self) -> tuple[np.ndarray, np.ndarray]:
         """Contact forces and torques at the current state, without advancing anything.
 

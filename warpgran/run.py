@@ -190,14 +190,24 @@ def _simulate(cfg, run_dir: str, stop_after_rows: int | None = None) -> dict:
     resolved = C.to_container(cfg)
 
     wall_before, step0 = 0.0, 0  # wall time of the earlier segments of a resumed run, first step of this one
+    kicked = [False]  # whether the perturbation has been given: the checkpoint's word, not the store's
+
+    def _ck_extra():
+        return {"wall_s_total": _wall_total(wall_before, sim.wall_time), "kicked": kicked[0]}
+
     if resume:
         ck = dict(np.load(os.path.join(run_dir, CHECKPOINT)))
         sim.restore(ck)
+        extra = json.loads(str(ck.get("_extra", "{}")) or "{}")
         # None: a checkpoint written before wall_s_total was kept (the earlier segments' time is unknown)
-        wall_before = json.loads(str(ck.get("_extra", "{}")) or "{}").get("wall_s_total")
+        wall_before = extra.get("wall_s_total")
         step0 = sim.step
         store = RunStore.open(store_path)
         store.add_later_series()  # a store written before the series added since: they start here
+        kicked[0] = bool(extra.get("kicked", sim.step > step_kick >= 0))
+        if not kicked[0] and store.attrs.get("perturbed"):
+            # written after this checkpoint, by a run killed before its next one: the kick comes again
+            store.set_attrs(perturbed=None)
         n_time, n_snap = int(ck["_n_time"]), int(ck["_n_snap"])
         if extend is not None and sim.step % n_every != 0:
             # the old end's row (and snapshot) lie off the row cadence: drop them, so that the
@@ -281,11 +291,13 @@ def _simulate(cfg, run_dir: str, stop_after_rows: int | None = None) -> dict:
     try:
         # the initial outputs are inside the handlers: a SIGINT right after the first
         # checkpoint must still mark the store "interrupted"
+        if step_kick == sim.step and not kicked[0]:
+            _kick(sim, scene, perturb, store, kicked)  # at t = 0 (or a resumed run stopped right at it)
         if not resume:
             st, _, _, obs = record_row()
             record_snapshot(st, obs)
             store.flush(sim.step)
-            _save_checkpoint(run_dir, sim, store, {"wall_s_total": _wall_total(wall_before, sim.wall_time)})
+            _save_checkpoint(run_dir, sim, store, _ck_extra())
 
         phase = {**PHASE_DEFAULTS, **dict(cfg.experiment.get("params") or {})}
         e_max = np.zeros(scene.n_replicas)
@@ -294,15 +306,13 @@ def _simulate(cfg, run_dir: str, stop_after_rows: int | None = None) -> dict:
         progress = Progress(cfg.output.progress, total, sim.dt, cfg.output.log_every_s, start_step=sim.step)
         t_flush = t_ckpt = time.perf_counter()
         rows = 0
-        if step_kick == sim.step and not store.attrs.get("perturbed"):
-            _kick(sim, scene, perturb, store)  # at t = 0 (or a resumed run stopped right at it)
         while sim.step < total:
             target = min(total, (sim.step // n_every + 1) * n_every)
             if sim.step < step_kick < target:
                 target = step_kick  # (a kick between two rows: no row is written there)
             sim.run(target - sim.step)
-            if sim.step == step_kick and not store.attrs.get("perturbed"):
-                _kick(sim, scene, perturb, store)
+            if sim.step == step_kick and not kicked[0]:
+                _kick(sim, scene, perturb, store, kicked)
                 if sim.step % n_every:
                     continue
             st, e_now, e_rep, obs = record_row()
@@ -324,7 +334,7 @@ def _simulate(cfg, run_dir: str, stop_after_rows: int | None = None) -> dict:
                 t_flush = now
             if now - t_ckpt >= cfg.output.checkpoint_every_s:
                 store.flush(sim.step)
-                _save_checkpoint(run_dir, sim, store, {"wall_s_total": _wall_total(wall_before, sim.wall_time)})
+                _save_checkpoint(run_dir, sim, store, _ck_extra())
                 t_flush = t_ckpt = now
             progress.update(sim.step, e_now)
             if decided:
@@ -333,12 +343,12 @@ def _simulate(cfg, run_dir: str, stop_after_rows: int | None = None) -> dict:
                 break
             if stop_after_rows is not None and rows >= stop_after_rows:
                 store.flush(sim.step)
-                _save_checkpoint(run_dir, sim, store, {"wall_s_total": _wall_total(wall_before, sim.wall_time)})
+                _save_checkpoint(run_dir, sim, store, _ck_extra())
                 raise KeyboardInterrupt(f"stopped after {rows} rows (test hook)")
     except KeyboardInterrupt:
         progress.close()
         store.flush(sim.step)
-        _save_checkpoint(run_dir, sim, store, {"wall_s_total": _wall_total(wall_before, sim.wall_time)})
+        _save_checkpoint(run_dir, sim, store, _ck_extra())
         store.set_status("interrupted", f"interrupted at step {sim.step}; resume with resume={run_dir}")
         raise
     except SimulationError as exc:
@@ -358,7 +368,7 @@ def _simulate(cfg, run_dir: str, stop_after_rows: int | None = None) -> dict:
         ) from exc
     progress.close()
     store.flush(sim.step)
-    _save_checkpoint(run_dir, sim, store, {"wall_s_total": _wall_total(wall_before, sim.wall_time)})
+    _save_checkpoint(run_dir, sim, store, _ck_extra())
     wall = sim.wall_time
 
     from .analysis import run_analysis
@@ -445,23 +455,40 @@ def resumed_run_dir(path: str) -> str:
     return p[:-len(STORE)].rstrip("/") if p.endswith(STORE) else path
 
 
-def _kick(sim, scene, perturb: dict, store) -> None:
-    """Give the ``perturb`` velocity wave (config.PerturbConf): v_x += du_r cos(2 pi m x / L + phase)
-    for every disk of replica r, less the replica's mean kick, and mark the store (its attribute
-    ``perturbed``: the time, mode, phase and each replica's du)."""
-    x = sim.state()["x"][:, 0]
-    rep = scene.replica
-    R = scene.n_replicas
-    du = np.array([perturb["du"][r % len(perturb["du"])] for r in range(R)])
-    wave = np.cos(2.0 * np.pi * perturb["mode"] * x / scene.L + perturb["phase"])
-    mean = np.bincount(rep, weights=wave, minlength=R) / np.maximum(scene.counts(), 1)
-    dv = np.zeros((sim.n, 2))
-    dv[:, 0] = du[rep] * (wave - mean[rep])
-    sim.kick(dv)
-    store.set_attrs(perturbed={"t": sim.time, "step": sim.step, "mode": perturb["mode"], "phase": perturb["phase"],
-                               "du_replica": du.tolist()})
-    log.info("perturb: velocity wave m = %d given at t = %.6g (du = %s over the replicas)", perturb["mode"],
-             sim.time, ", ".join(f"{v:g}" for v in perturb["du"]))
+def _kick(sim, scene, perturb: dict, store, kicked: list) -> None:
+    """Give the ``perturb`` perturbation (warpgran.perturb; config.PerturbConf), mark the store
+    (its attribute ``perturbed``: kind, t, step, mode, phase, each replica's amplitude and, for a
+    density kick, the overlap report) and set ``kicked[0]``, which the checkpoints carry; a
+    Ctrl-C waits until all three are done."""
+    from . import perturb as P
+    from .store import _sigint_deferred
+
+    with _sigint_deferred():
+        _give_kick(sim, scene, perturb, store, P)
+        kicked[0] = True
+
+
+def _give_kick(sim, scene, perturb, store, P) -> None:
+    st = sim.state()
+    amp = P.amplitudes(perturb, scene.n_replicas)
+    mode, phase = perturb["mode"], perturb["phase"]
+    info = {"kind": perturb["kind"], "t": sim.time, "step": sim.step, "mode": mode, "phase": phase,
+            "amplitude_replica": amp.tolist()}
+    if perturb["kind"] == "velocity":
+        sim.kick(P.velocity_kick(st["x"], scene.mass, scene.replica, scene.n_replicas, scene.L, mode, phase, amp))
+    else:
+        try:
+            x, report = P.density_kick(st["x"], 0.5 * scene.diameter, scene.replica, scene.L, scene.floor, mode, phase,
+                                       amp)
+        except ParameterError as exc:  # found only now, in this flow: the run fails with the store kept
+            raise SimulationError(f"at t = {sim.time:.6g}: {exc}") from None
+        sim.set_positions(x)
+        info.update(report)
+        log.info("perturb: density kick moved the disks; deepest overlap %.3g before, %.3g after (%d pushes)",
+                 report["overlap_before"], report["overlap_after"], report["pushes"])
+    store.set_attrs(perturbed=info)
+    log.info("perturb: %s wave m = %d given at t = %.6g (amplitudes %s over the replicas)", perturb["kind"], mode,
+             sim.time, ", ".join(f"{v:g}" for v in perturb["amplitude"]))
 
 
 def _resume_config(path: str, extend: float | None = None, overrides=()):

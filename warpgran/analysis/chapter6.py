@@ -481,10 +481,18 @@ def _stable_stage(t, dens, L) -> dict:
             "stable_replicas": r["replicas"]}
 
 
+def kick_amplitudes(kick) -> list[float]:
+    """Each replica's amplitude from a store's ``perturbed`` attribute (``du_replica`` in stores
+    written before the density kick was added, session 11)."""
+    return list(kick.get("amplitude_replica", kick.get("du_replica")))
+
+
 def _kick_stage(t, dens, L, kick) -> dict:
     """A kicked batch's response by amplitude (config ``perturb``; dispersion.kick_response):
-    lists over the sorted amplitudes ``kick_du`` of the coherent response's rate and speed
-    (with bootstrap errors), its peak, and the replicas that end clustered. The windows shrink
+    lists over the sorted amplitudes ``kick_amplitude`` of the coherent response's rate, speed
+    and power rate (with bootstrap errors), its peak, and the replicas that end clustered; the
+    ``kick_linear_*`` keys: the response per unit amplitude pooled over the kicked groups in
+    which none clustered. The windows shrink
     to what the run holds (noise: up to 200 before the kick; fit: up to 300; end: the last
     100, at most a tenth of the time after the kick)."""
     from .dispersion import kick_response
@@ -495,7 +503,7 @@ def _kick_stage(t, dens, L, kick) -> dict:
     if noise <= 0 or after <= 0:
         return {}
     try:
-        rows = kick_response(t, dens, L, int(kick["mode"]), t_kick, kick["du_replica"], noise_window=noise,
+        rows = kick_response(t, dens, L, int(kick["mode"]), t_kick, kick_amplitudes(kick), noise_window=noise,
                              fit_window=min(300.0, 0.5 * after), end_window=min(100.0, 0.1 * after))
     except ValueError:
         return {}
@@ -503,12 +511,20 @@ def _kick_stage(t, dens, L, kick) -> dict:
     def clean(v):
         return None if not np.isfinite(v) else float(v)
 
-    out = {"kick_t": t_kick, "kick_mode": int(kick["mode"]), "kick_noise_amplitude": rows[0]["noise_amplitude"]}
-    for key, name in (("du", "kick_du"), ("replicas", "kick_replicas"), ("rate", "kick_rate"),
-                      ("rate_err", "kick_rate_err"), ("speed", "kick_speed"), ("speed_err", "kick_speed_err"),
-                      ("peak_amplitude", "kick_peak_amplitude"), ("t_peak", "kick_t_peak"),
-                      ("clustered", "kick_clustered")):
-        out[name] = [int(r[key]) if key in ("replicas", "clustered") else clean(r[key]) for r in rows]
+    out = {"kick_t": t_kick, "kick_mode": int(kick["mode"]), "kick_noise_amplitude": rows[0]["noise_amplitude"],
+           "kick_kind": str(kick.get("kind", "velocity"))}
+    lin = [r for r in rows if r["amplitude"] == "linear"]
+    rows = [r for r in rows if r["amplitude"] != "linear"]
+    keys = ("rate", "rate_err", "speed", "speed_err", "power_rate", "power_rate_err", "peak", "t_peak")
+    out["kick_amplitude"] = [float(r["amplitude"]) for r in rows]
+    out["kick_replicas"] = [int(r["replicas"]) for r in rows]
+    out["kick_clustered"] = [int(r["clustered"]) for r in rows]
+    for key in keys:
+        out[f"kick_{key}"] = [clean(r[key]) for r in rows]
+    if lin:
+        out["kick_linear_replicas"] = int(lin[0]["replicas"])
+        for key in keys[:6]:
+            out[f"kick_linear_{key}"] = clean(lin[0][key])
     return out
 
 

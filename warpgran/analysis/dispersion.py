@@ -394,38 +394,59 @@ def mode_relaxation(time, density, L: float, m: int, t0: float = 500.0, t1: floa
 KICK_CLUSTER_A = 0.3
 
 
-def kick_response(time, density, L: float, m: int, t_kick: float, du_replica, noise_window: float = 200.0,
+#: a group's rate needs this many replicas (fewer: the bootstrap has too few distinct resamples)
+KICK_MIN_REPLICAS = 3
+#: and this many rows in its fit, over at least this fraction of fit_window
+KICK_MIN_POINTS = 10
+KICK_MIN_SPAN = 0.2
+
+
+def kick_response(time, density, L: float, m: int, t_kick: float, amplitude_replica, noise_window: float = 200.0,
                   fit_window: float = 300.0, end_window: float = 100.0, n_boot: int = 200,
                   seed: int = 0) -> list[dict]:
-    """The density mode m's response to a velocity wave given at ``t_kick`` (run.py's
-    ``perturb``: v_x += du cos(2 pi m x / L)), one row per amplitude du (sorted).
+    """The density mode m's response to a kick given at ``t_kick`` (warpgran.perturb: a velocity
+    wave v_x += A cos(2 pi m x / L + phase), or a density wave n (1 + A cos(...))), one row per
+    amplitude A (sorted), then one row ``amplitude = "linear"`` pooling every kicked replica.
 
-    By continuity (eq. 5.1) the kick drives the density mode with one phase in every replica,
-    while the noise's phases are random. So the group's mean complex amplitude
-    <a_m>(t) (:func:`mode_amplitude`, averaged over its replicas) is the deterministic response,
-    with the noise cut by 1/sqrt(replicas): after its peak a linear mode relaxes as
+    The kick (for a velocity wave, through continuity, eq. 5.1) drives the density mode with one
+    phase in every replica, while the noise's phases are random. So a group's mean complex
+    amplitude z(t) = <a_m>(t) (:func:`mode_amplitude`, averaged over its replicas) is the
+    deterministic response, with the noise cut by 1/sqrt(replicas): a linear mode relaxes as
     exp((sigma - i omega) t) whatever the amplitude. ``rate`` is sigma, the least-squares slope
-    of ln|<a_m>| over ``fit_window`` from its peak within the first ``fit_window`` after the
-    kick (for a growing mode, that window's end; the fit is cut where |<a_m>| falls below three times
-    the noise floor (P_noise / replicas)^(1/2), with P_noise the mean power over
-    ``noise_window`` before the kick, every group pooled); ``speed`` = omega L / (2 pi m) from
-    the phase over the same span; both with bootstrap errors over the group's replicas. A rate
-    that depends on du (decay for small kicks, growth for large ones) marks a finite-amplitude,
-    subcritical instability; one rate for every du, the linear regime, where it equals the
-    stable mode's damping of :func:`mode_relaxation` (Onsager's regression).
+    of ln|z| over ``fit_window`` from its peak within the first ``fit_window`` after the kick
+    (``stage`` "decay"); a peak later than half that window is growth (``stage`` "growth"),
+    fitted from a tenth of the window after the kick up to the peak. The fit is cut where |z|
+    falls below three times its noise
+    floor (P_noise / replicas)^(1/2) (P_noise: the mean power over ``noise_window`` before the
+    kick, every group pooled), or where the response stops being coherent: |z| below half the
+    excess power's root (<|a_m|^2> - P_noise)^(1/2), as when grown clusters drift apart at
+    their own speeds. ``speed`` = omega L / (2 pi m) from the phase over the same span;
+    ``power_rate`` the slope of ln(<|a_m|^2> - P_noise) / 2 there (it needs no common phase).
+    Errors: a bootstrap over the group's replicas (it runs ~30% low, like that of
+    :func:`ensemble_relaxation`). The unkicked group (A = 0), groups of fewer than
+    KICK_MIN_REPLICAS replicas, and fits of fewer than KICK_MIN_POINTS rows or spanning less
+    than KICK_MIN_SPAN x ``fit_window`` (a response already at the noise) get NaN.
 
-    ``density``: (rows, replicas, bins) along a box of length ``L``; ``du_replica``: each
-    replica's amplitude. Each row: du, replicas, peak_amplitude (|<a_m>| at its peak), t_peak
-    (time after the kick), rate, rate_err, speed, speed_err, fit_span, final_amplitude (mean
-    |a_m| over the last ``end_window``), clustered (replicas whose mean |a_m| there exceeds
-    KICK_CLUSTER_A), noise_amplitude (P_noise^(1/2)), and for plots ``coherent`` (|<a_m>| at
-    every row) and ``rms`` (<|a_m|^2>^(1/2)).
+    The "linear" row is the response per unit amplitude g(t) = sum_r A_r a_r / sum_r A_r^2 over
+    the kicked replicas of the groups in which none ended clustered (the least-squares fit of
+    a_r = A_r g(t), the optimal estimate if the response is linear), fitted the same way. A rate
+    that depends on A (decay for small kicks, growth for large ones, or clusters only above
+    some A) marks a finite-amplitude, subcritical instability; one rate for every A, the linear
+    regime, where it is the damping of :func:`mode_relaxation` if the mode is a single linear
+    mode (Onsager's regression).
+
+    ``density``: (rows, replicas, bins) along a box of length ``L``; ``amplitude_replica``:
+    each replica's A. Each row: amplitude (A), replicas, peak (|z| at its peak), t_peak (time
+    after the kick), stage, rate, rate_err, speed, speed_err, power_rate, power_rate_err, fit_span,
+    final_amplitude (mean |a_m| over the last ``end_window``), clustered (replicas whose mean
+    |a_m| there exceeds KICK_CLUSTER_A), noise_amplitude (P_noise^(1/2)), and for plots
+    ``coherent`` (|z| at every row) and ``rms`` (<|a_m|^2>^(1/2)).
     """
     t = np.asarray(time, float)
     dens = np.asarray(density, float)
-    du_rep = np.asarray(du_replica, float)
-    if dens.ndim != 3 or dens.shape[0] != t.size or dens.shape[1] != du_rep.size:
-        raise ValueError(f"density {dens.shape}, time {t.shape}, du_replica {du_rep.shape}: "
+    amp_rep = np.asarray(amplitude_replica, float)
+    if dens.ndim != 3 or dens.shape[0] != t.size or dens.shape[1] != amp_rep.size:
+        raise ValueError(f"density {dens.shape}, time {t.shape}, amplitude_replica {amp_rep.shape}: "
                          "(rows, replicas, bins), (rows,) and (replicas,) needed")
     if not (t[0] + noise_window <= t_kick < t[-1] - end_window):
         raise ValueError(f"t_kick = {t_kick}: allowed {t[0] + noise_window:g} <= t_kick < {t[-1] - end_window:g} "
@@ -436,47 +457,79 @@ def kick_response(time, density, L: float, m: int, t_kick: float, du_replica, no
     before = (t >= t_kick - noise_window) & (t < t_kick)
     p_noise = float(np.mean(p[before]))
     ia = np.flatnonzero(t >= t_kick)
+    first = ia[t[ia] <= t_kick + fit_window]
     end = t >= t[-1] - end_window
     rng = np.random.default_rng(seed)
+    nan4 = (np.nan, np.nan, np.nan, 0.0)
 
-    def fit(z):
-        """(sigma, speed, peak index, span) of a group's mean complex amplitude z (rows,)."""
-        amp = np.abs(z)
-        first = ia[t[ia] <= t_kick + fit_window]  # the peak within the first window (a growing mode: its end)
-        i0 = first[int(np.argmax(amp[first]))]
-        sel = (t >= t[i0]) & (t <= t[i0] + fit_window)
-        floor = 3.0 * np.sqrt(p_noise / n)
-        low = np.flatnonzero(sel & (amp <= floor))
-        if low.size:
-            sel &= t < t[low[0]]
-        if sel.sum() < 3:
-            return np.nan, np.nan, i0, 0.0
+    def combine(idx, w):
+        """(z, excess power, noise floor of z) of replicas idx with weights w (z = sum w a / sum w A
+        for the linear row, the plain mean for a group)."""
+        gain = amp_rep[idx] if linear else np.ones(idx.size)  # a_r = gain_r z + noise
+        norm = np.sum(w * gain)
+        z = (a[:, idx] * w).sum(axis=1) / norm
+        # |z|^2 from the powers: sum w^2 (|a|^2 - P_noise) / sum w^2 gain^2, which needs no common phase
+        pe = ((p[:, idx] - p_noise) * w**2).sum(axis=1) / np.sum(w**2 * gain**2)
+        return z, pe, np.sqrt(p_noise * np.sum(w**2)) / abs(norm)
+
+    def fit(idx, w):
+        """(sigma, speed, power rate, span), peak index and z of replicas idx."""
+        z, pe, floor_z = combine(idx, w)
+        az = np.abs(z)
+        i0 = first[int(np.argmax(az[first]))]
+        if t[i0] - t_kick >= 0.5 * fit_window:  # still rising half a window on: fit the growth up to the peak
+            sel = (t >= t_kick + 0.1 * fit_window) & (t <= t[i0])
+        else:
+            sel = (t >= t[i0]) & (t <= t[i0] + fit_window)
+        bad = sel & ((az <= 3.0 * floor_z) | (az < 0.5 * np.sqrt(np.maximum(pe, 0.0))))
+        bad[np.flatnonzero(sel)[:KICK_MIN_POINTS]] = False  # judged after the first points
+        if bad.any():
+            sel &= t < t[np.flatnonzero(bad)[0]]
+        if sel.sum() < KICK_MIN_POINTS or t[sel][-1] - t[sel][0] < KICK_MIN_SPAN * fit_window:
+            return nan4, i0, z
         tt = t[sel]
-        sigma = float(np.polyfit(tt, np.log(amp[sel]), 1)[0])
+        sigma = float(np.polyfit(tt, np.log(az[sel]), 1)[0])
         turn = float(np.polyfit(tt, np.unwrap(np.angle(z[sel])), 1)[0])
-        return sigma, -turn * float(L) / (2.0 * np.pi * int(m)), i0, float(tt[-1] - tt[0])
+        ok = pe[sel] > 0
+        prate = float(0.5 * np.polyfit(tt[ok], np.log(pe[sel][ok]), 1)[0]) if ok.sum() >= KICK_MIN_POINTS else np.nan
+        return (sigma, -turn * float(L) / (2.0 * np.pi * int(m)), prate, float(tt[-1] - tt[0])), i0, z
+
+    def row(label, idx, w):
+        n = idx.size
+        (sigma, speed, prate, span), i0, z = fit(idx, w)
+        if n < KICK_MIN_REPLICAS or label == 0.0:
+            sigma, speed, prate, span = nan4
+        boots = []
+        if n >= KICK_MIN_REPLICAS and np.isfinite(sigma):
+            for _ in range(n_boot):
+                pick = rng.integers(0, n, n)
+                if np.unique(pick).size < 2:
+                    continue
+                b = fit(idx[pick], w[pick])[0]
+                if np.isfinite(b[0]):
+                    boots.append(b[:3])
+        boots = np.array(boots).reshape(-1, 3)
+        fin = [boots[np.isfinite(boots[:, c]), c] for c in range(3)]
+        err = [float(np.std(f)) if f.size > 2 else np.nan for f in fin]
+        final = np.abs(a[end][:, idx]).mean(axis=0)
+        return {
+            "amplitude": label, "replicas": int(n), "peak": float(np.abs(z[i0])), "t_peak": float(t[i0] - t_kick),
+            "stage": "growth" if t[i0] - t_kick >= 0.5 * fit_window else "decay",
+            "rate": sigma, "rate_err": err[0], "speed": speed, "speed_err": err[1],
+            "power_rate": prate, "power_rate_err": err[2], "fit_span": span,
+            "final_amplitude": float(final.mean()), "clustered": int(np.sum(final > KICK_CLUSTER_A)),
+            "noise_amplitude": float(np.sqrt(p_noise)), "coherent": np.abs(z),
+            "rms": np.sqrt(p[:, idx].mean(axis=1)),
+        }
 
     rows = []
-    for du in np.unique(du_rep):
-        idx = np.flatnonzero(du_rep == du)
-        n = idx.size
-        z = a[:, idx].mean(axis=1)
-        sigma, speed, i0, span = fit(z)
-        boots = []
-        if n > 1 and np.isfinite(sigma):
-            for _ in range(n_boot):
-                b = fit(a[:, rng.choice(idx, n)].mean(axis=1))
-                if np.isfinite(b[0]):
-                    boots.append(b[:2])
-        boots = np.array(boots).reshape(-1, 2)
-        final = np.abs(a[end][:, idx]).mean(axis=0)
-        rows.append({
-            "du": float(du), "replicas": int(n), "peak_amplitude": float(np.abs(z[i0])),
-            "t_peak": float(t[i0] - t_kick), "rate": sigma,
-            "rate_err": float(np.std(boots[:, 0])) if len(boots) > 2 else np.nan,
-            "speed": speed, "speed_err": float(np.std(boots[:, 1])) if len(boots) > 2 else np.nan,
-            "fit_span": span, "final_amplitude": float(final.mean()),
-            "clustered": int(np.sum(final > KICK_CLUSTER_A)), "noise_amplitude": float(np.sqrt(p_noise)),
-            "coherent": np.abs(z), "rms": np.sqrt(p[:, idx].mean(axis=1)),
-        })
+    linear = False
+    for amp in np.unique(amp_rep):
+        idx = np.flatnonzero(amp_rep == amp)
+        rows.append(row(float(amp), idx, np.ones(idx.size)))
+    linear = True
+    calm = [r["amplitude"] for r in rows if r["amplitude"] != 0 and r["clustered"] == 0]
+    idx = np.flatnonzero(np.isin(amp_rep, calm))
+    if idx.size:
+        rows.append(row("linear", idx, amp_rep[idx]))
     return rows
