@@ -152,7 +152,8 @@ def main(cfg: DictConfig) -> float | None:
         print(f"warpgran: bad input: {msg}", file=sys.stderr)
         sys.exit(2)
     except KeyboardInterrupt:
-        log.warning("interrupted; the run is checkpointed: resume with resume=%s", run_dir)
+        where = resumed_run_dir(str(cfg.resume)) if cfg.get("resume") else run_dir  # (a resumed run's own dir)
+        log.warning("interrupted; the run is checkpointed: resume with resume=%s", where)
         if multirun:
             _write_status(run_dir, "interrupted", "interrupted")
             raise
