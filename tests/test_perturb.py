@@ -111,7 +111,8 @@ def test_kick_response_starts_as_continuity_says(tmp_path):
     base = ["scale=ci", "output.progress=none", "run.replicas=1", "output.every=0.05", "output.snapshot_every=0.05",
             "run.t_end=3.25", "experiment.analysis=none"]
     simulate(registry.compose("kick_response", base + ["perturb.t=null"]), str(tmp_path / "ref"))
-    simulate(registry.compose("kick_response", base + ["perturb.amplitude=[1.5]", "perturb.phase=0.7"]),
+    simulate(registry.compose("kick_response", base + ["perturb.kind=velocity", "perturb.amplitude=[1.5]",
+                                                       "perturb.phase=0.7"]),
              str(tmp_path / "k"))
     a, b = _open(tmp_path / "ref"), _open(tmp_path / "k")
     L = float(a.attrs["L"])

@@ -1,8 +1,9 @@
 # @package _global_
 # Beyond the thesis: section 6.3's clustering instability near its edge. A batch of uniform
 # flows on the long slope's bumpy floor (sin theta = 0.45, rho = 1, Table 6.1, Gear3 at
-# dt = 1e-4) is given, at t = 500, a velocity wave v_x += du cos(2 pi x / L) of several amplitudes
-# (replica r: amplitude[r % 6]; perturb.kind=density gives a density wave n (1 + A cos) instead); the density mode's coherent response by amplitude says whether the
+# dt = 1e-4) is given, at t = 500, a density wave n (1 + A cos(2 pi x / L)) of several amplitudes
+# (replica r: amplitude[r % 5]; perturb.kind=velocity with amplitudes du gives the velocity wave
+# v_x += du cos(2 pi x / L) instead); the density mode's coherent response by amplitude says whether the
 # flow is linearly stable, unstable, or unstable only to finite kicks (subcritical).
 # docs/results.md "Finite-amplitude response"; scripts/kick_response.py reads several batches.
 defaults:
@@ -12,7 +13,7 @@ defaults:
 
 experiment:
   name: kick_response
-  description: a batch of uniform flows (L = 501, rho = 1, sin theta = 0.45) kicked at t = 500 by velocity waves of 6 amplitudes
+  description: a batch of uniform flows (L = 501, rho = 1, sin theta = 0.45) kicked at t = 500 by density waves of 5 amplitudes
   thesis: beyond section 6.3 (the clustering instability's edge; continuity eq. 5.1 for the start of the response)
   analysis: clustering
 
@@ -22,14 +23,14 @@ scenario:
 
 run:
   dt: 1.0e-4
-  replicas: 12
+  replicas: 10
   t_end: 2000.0
 
 perturb:
   t: 500.0
   mode: 1
-  kind: velocity
-  amplitude: [0.0, 0.25, 0.5, 1.0, 2.0, 3.0]
+  kind: density
+  amplitude: [0.0, 0.2, 0.4, 0.6, 0.8]
 
 output:
   every: 1.0
@@ -40,11 +41,11 @@ scales:
   ci:
     scenario: {n_s: 100, n_flowing: 100}
     run: {t_end: 6.0, replicas: 2}
-    perturb: {t: 3.0, amplitude: [0.0, 1.0]}
+    perturb: {t: 3.0, amplitude: [0.0, 0.5]}
     output: {every: 0.25}
   quick:
     scenario: {n_s: 250, n_flowing: 250}
-    run: {t_end: 600.0, replicas: 4}
-    perturb: {t: 300.0, amplitude: [0.0, 1.0, 2.0, 3.0]}
+    run: {t_end: 600.0, replicas: 6}
+    perturb: {t: 300.0, amplitude: [0.0, 0.4, 0.8]}
   thesis:
-    run: {device: cuda, replicas: 24}
+    run: {device: cuda, replicas: 30}
