@@ -31,6 +31,7 @@ def test_kick_is_the_velocity_wave_less_its_mean_and_leaves_du0_untouched(tmp_pa
     # the analysis reads the batch by amplitude, not as one ensemble
     assert m["kick_amplitude"] == [0.0, 0.8] and m["kick_replicas"] == [1, 1] and m["kick_mode"] == 2
     assert "linear_growth_rate" not in m and "stable_damping_rate" not in m
+    assert m["onset_from"] == pytest.approx(301.5) and m["replicas_clustered"] == 0  # the kick is no onset
     a, b = _open(ref), _open(kicked)
     assert b.attrs["perturbed"]["amplitude_replica"] == [0.0, 0.8] and b.attrs["perturbed"]["t"] == pytest.approx(1.5)
     assert [r["perturb_amplitude"] for r in b.attrs["replicas"]] == [0.0, 0.8]

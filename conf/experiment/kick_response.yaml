@@ -45,7 +45,7 @@ scales:
     output: {every: 0.25}
   quick:
     scenario: {n_s: 250, n_flowing: 250}
-    run: {t_end: 600.0, replicas: 6}
+    run: {t_end: 600.0, replicas: 9}
     perturb: {t: 300.0, amplitude: [0.0, 0.4, 0.8]}
   thesis:
     run: {device: cuda, replicas: 30}

@@ -313,7 +313,12 @@ def clustering(run_dir, store_path, cfg, mat) -> dict:
     t = ds["time"].values
     dens = ds["density"].values  # (time, replica, xbin)
     a_all = order_parameter(dens)  # (time, replica)
-    onsets = [onset_time(t, a_all[:, r]) for r in range(a_all.shape[1])]
+    kick = ds.attrs.get("perturbed")
+    a_on = a_all
+    if kick:  # a kick's own spike of A is no onset: count only clusters standing KICK_ONSET_DELAY after it
+        a_on = a_all.copy()
+        a_on[t < float(kick["t"]) + KICK_ONSET_DELAY] = 0.0
+    onsets = [onset_time(t, a_on[:, r]) for r in range(a_all.shape[1])]
     a = a_all[:, 0]
     t_on, thr = onsets[0]
     fig, ax = plt.subplots(figsize=(6, 3))
@@ -332,7 +337,9 @@ def clustering(run_dir, store_path, cfg, mat) -> dict:
     plt.close(fig)
     out.update({"order_parameter_final": float(a[-1]), "order_parameter_max": float(a.max()),
                 "onset_time": t_on, "onset_threshold": thr})
-    out = _batch_onsets(out, onsets, t, a_all)
+    out = _batch_onsets(out, onsets, t, a_on)
+    if kick:
+        out["onset_from"] = float(kick["t"]) + KICK_ONSET_DELAY
     out.update(_kinematics(ds, t, a_all, onsets, run_dir, plt))
     if ds.attrs.get("perturbed"):
         # a kicked batch mixes amplitudes: its replicas are no one ensemble for the linear or the
@@ -479,6 +486,11 @@ def _stable_stage(t, dens, L) -> dict:
             "stable_window": [r["t0"], r["t1"]], "stable_lags": [r["lag_lo"], r["lag_hi"]],
             "stable_stationarity": r["stationarity"], "stable_stationarity_err": r["stationarity_err"],
             "stable_replicas": r["replicas"]}
+
+
+#: in a kicked batch, onsets count from this long after the kick (a density kick of A = 0.8 puts
+#: |a_1| at ~0.4, and a damped mode takes ~150 to fall below 0.3 at L = 501)
+KICK_ONSET_DELAY = 300.0
 
 
 def kick_amplitudes(kick) -> list[float]:
