@@ -9,6 +9,7 @@ Stores: clustering runs' ``run.zarr`` given a ``perturb`` kick (``perturb.t=T
 'perturb.amplitude=[...]'``, ``perturb.kind=velocity|density``: each replica's amplitude is in
 the store's ``perturbed`` attribute; ``+experiment=kick_response`` is such a run). Stores of one
 box length, kick kind, time and mode are pooled (their replicas keep their own amplitude A).
+A paired batch (``perturb.paired=true``) has each kicked replica's unkicked twin subtracted.
 For each A: the coherent response |<a_m>| (the replicas' mean complex mode amplitude: the
 noise's random phases average out), its rate sigma and phase speed after the peak with
 bootstrap errors, and how many replicas end as clusters (|a_m| > 0.3). A figure shows |<a_m>|(t)
@@ -45,7 +46,9 @@ def load(store):
     # (stores of different phases would cancel: each is its own group)
     key = (float(g.attrs["L"]), str(kick.get("kind", "velocity")), float(kick["t"]), int(kick["mode"]),
            float(kick.get("phase", 0.0)))
-    return key, t[:n], rho[:n], np.asarray(kick_amplitudes(kick), float)
+    amp = np.asarray(kick_amplitudes(kick), float)
+    twin = np.asarray(kick.get("twin_replica") or [-1] * amp.size, int)  # a paired batch's unkicked twins
+    return key, t[:n], rho[:n], amp, twin
 
 
 def main(argv=None):
@@ -58,8 +61,8 @@ def main(argv=None):
     args = ap.parse_args(argv)
     groups = {}
     for s in args.stores:
-        key, t, rho, amp = load(s)
-        groups.setdefault(key, []).append((t, rho, amp))
+        key, t, rho, amp, twin = load(s)
+        groups.setdefault(key, []).append((t, rho, amp, twin))
     results = {}
     for key, runs in sorted(groups.items()):
         n = min(r[0].size for r in runs)
@@ -68,9 +71,12 @@ def main(argv=None):
             raise SystemExit(f"L = {key[0]:g}: stores with different output times or bins cannot be pooled")
         dens = np.concatenate([r[1][:n] for r in runs], axis=1)
         amp = np.concatenate([r[2] for r in runs])
+        offsets = np.cumsum([0] + [r[2].size for r in runs[:-1]])
+        twin = np.concatenate([np.where(r[3] >= 0, r[3] + o, -1) for r, o in zip(runs, offsets)])
         L, kind, t_kick, m, _ = key
         try:
-            rows = D.kick_response(t, dens, L, m, t_kick, amp, noise_window=args.noise_window,
+            rows = D.kick_response(t, dens, L, m, t_kick, amp, twin_replica=twin if np.any(twin >= 0) else None,
+                                   noise_window=args.noise_window,
                                    fit_window=args.fit_window, end_window=args.end_window)
         except ValueError as e:
             raise SystemExit(f"L = {L:g}: {e}")

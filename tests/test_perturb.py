@@ -294,3 +294,63 @@ def test_kick_response_bad_input():
         D.kick_response(t, dens, L, 1, 100.0, du)
     with pytest.raises(ValueError, match=r"\(rows, replicas, bins\)"):
         D.kick_response(t, dens, L, 1, 500.0, du[:-1])
+
+
+def test_paired_batch_gives_every_kicked_replica_an_identical_unkicked_twin(tmp_path):
+    over = BASE + ["run.replicas=4", "perturb.t=1.5", "perturb.amplitude=[0,0.5]", "perturb.paired=true"]
+    simulate(registry.compose("clustering", over), str(tmp_path / "p"))
+    b = _open(tmp_path / "p")
+    assert [r["seed"] for r in b.attrs["replicas"]] == [0, 0, 1, 1]
+    assert b.attrs["perturbed"]["twin_replica"] == [0, 0, 2, 2]
+    rep = np.asarray(b["replica_of"].values)
+    before = b["snap_time"].values < 1.5 - 1e-9
+    y = b["y"].values
+    assert np.array_equal(y[before][:, rep == 0], y[before][:, rep == 1])  # twins up to the kick
+    assert not np.array_equal(y[-1, rep == 0], y[-1, rep == 1])
+    assert not np.array_equal(y[0, rep == 0], y[0, rep == 2])  # another seed: other random heights
+    with pytest.raises(ParameterError, match="perturb.paired = true is invalid"):
+        simulate(registry.compose("clustering", BASE + ["run.replicas=3", "perturb.t=1", "perturb.amplitude=[0,0.5]",
+                                                        "perturb.paired=true"]), str(tmp_path / "x"))
+    with pytest.raises(ParameterError, match="amplitudes include 0"):
+        simulate(registry.compose("clustering", BASE + ["run.replicas=2", "perturb.t=1", "perturb.amplitude=[0.2,0.5]",
+                                                        "perturb.paired=true"]), str(tmp_path / "y"))
+
+
+def test_paired_twins_cut_the_noise_early_on():
+    """Twins share the mode's value at the kick, which then relaxes at the mode's own rate, so
+    the difference's noise grows as (2 P (1 - exp(-2 gamma s)))^(1/2): 20 after a small kick
+    (0.03 against noise |a| ~ 0.028) the paired replicas' rms is the response itself, the
+    unpaired one's is mostly noise; the paired rate is -3e-3 within 35% and 3 bootstrap errors
+    (8 seeds). (Over a 300-long fit
+    the gain in the rate's error is modest, 1-1.5x on such data: the twins' shared part fades
+    at the rate being measured.)"""
+    rng = np.random.default_rng(5)
+    L, nb, gamma = 100.0, 20, 3e-3
+    x = (np.arange(nb) + 0.5) * L / nb
+    t = np.arange(0, 1300.0)
+    n_seed = 8
+
+    def ou(n):
+        z = np.zeros((t.size, n), complex)
+        for i in range(1, t.size):
+            z[i] = z[i - 1] * np.exp(-gamma) + 0.02 * np.sqrt(gamma) * (rng.normal(size=n) + 1j * rng.normal(size=n))
+        return z
+
+    base, own = ou(n_seed), ou(n_seed)
+    s = np.maximum(t - 500, 0)[:, None]
+    keep = np.where(t[:, None] < 500, 1.0, np.exp(-gamma * s))  # the shared part relaxes at gamma
+    response = 0.03 * np.exp(-gamma * s)
+    kicked = base * keep + own * np.sqrt(1 - keep**2) + np.where(t[:, None] >= 500, response, 0)
+    a = np.empty((t.size, 2 * n_seed), complex)
+    a[:, 0::2], a[:, 1::2] = base, kicked
+    amp = np.tile([0.0, 1.0], n_seed)
+    twin = np.repeat(np.arange(0, 2 * n_seed, 2), 2)
+    dens = 1 + 2 * np.real(a[:, :, None] * np.exp(2j * np.pi * x / L))
+    paired = {r["amplitude"]: r for r in D.kick_response(t, dens, L, 1, 500.0, amp, twin_replica=twin)}[1.0]
+    plain = {r["amplitude"]: r for r in D.kick_response(t, dens, L, 1, 500.0, amp)}[1.0]
+    i = int(np.flatnonzero(t == 520)[0])
+    want = 0.03 * np.exp(-20 * gamma)
+    assert paired["rms"][i] < 1.15 * want and plain["rms"][i] > 1.3 * want
+    assert paired["rate"] == pytest.approx(-gamma, rel=0.35) and abs(paired["rate"] + gamma) < 3 * paired["rate_err"]
+    with pytest.raises(ValueError, match="twin_replica"):
+        D.kick_response(t, dens, L, 1, 500.0, amp, twin_replica=np.arange(2 * n_seed))

@@ -132,6 +132,10 @@ class PerturbConf:
     mode: int = 1  # m: wavelength L / m
     amplitude: list = field(default_factory=lambda: [0.0])  # cycled over the replicas (density: |A| < 1)
     phase: float = 0.0  # radians
+    # paired: the replicas come in sets of len(amplitude) sharing one seed (replica r: seed
+    # run.seed + r // len(amplitude)), so every kicked replica has an unkicked twin (amplitude 0,
+    # which the list must hold) with the same trajectory up to the kick; the analysis subtracts it
+    paired: bool = False
 
 
 @dataclass
@@ -312,6 +316,8 @@ def replica_table(cfg) -> list[dict]:
         amp = perturb_amplitudes(pt)
         for r, row in enumerate(rows):
             row["perturb_amplitude"] = amp[r % len(amp)]
+            if pt.get("paired"):
+                row["seed"] = int(run.seed) + r // len(amp)
     return rows
 
 
@@ -365,7 +371,13 @@ def check_perturb(cfg, scene) -> dict | None:
     if cfg.scenario.kind not in ("slope", "gas"):
         raise ParameterError(f"perturb.t is invalid for scenario.kind = {cfg.scenario.kind}: allowed only for the "
                              "many-disk scenes (slope, gas)")
-    return {"t": t, "kind": kind, "mode": int(m), "amplitude": perturb_amplitudes(pt), "phase": phase}
+    amp = perturb_amplitudes(pt)
+    paired = bool(pt.get("paired", False))
+    if paired and (0.0 not in amp or int(cfg.run.replicas) % len(amp)):
+        raise ParameterError(
+            f"perturb.paired = true is invalid with perturb.amplitude = {amp} and run.replicas = {cfg.run.replicas}: "
+            "allowed when the amplitudes include 0 (the unkicked twin) and run.replicas is a multiple of their number")
+    return {"t": t, "kind": kind, "mode": int(m), "amplitude": amp, "phase": phase, "paired": paired}
 
 
 def engine_of(cfg) -> str:

@@ -473,7 +473,11 @@ def _give_kick(sim, scene, perturb, store, P) -> None:
     amp = P.amplitudes(perturb, scene.n_replicas)
     mode, phase = perturb["mode"], perturb["phase"]
     info = {"kind": perturb["kind"], "t": sim.time, "step": sim.step, "mode": mode, "phase": phase,
-            "amplitude_replica": amp.tolist()}
+            "amplitude_replica": amp.tolist(), "paired": bool(perturb.get("paired", False))}
+    if info["paired"]:  # each replica's unkicked twin (the same seed, amplitude 0)
+        n_amp = len(perturb["amplitude"])
+        zero = perturb["amplitude"].index(0.0)
+        info["twin_replica"] = [(r // n_amp) * n_amp + zero for r in range(scene.n_replicas)]
     if perturb["kind"] == "velocity":
         sim.kick(P.velocity_kick(st["x"], scene.mass, scene.replica, scene.n_replicas, scene.L, mode, phase, amp))
     else:

@@ -516,6 +516,7 @@ def _kick_stage(t, dens, L, kick) -> dict:
         return {}
     try:
         rows = kick_response(t, dens, L, int(kick["mode"]), t_kick, kick_amplitudes(kick), noise_window=noise,
+                             twin_replica=kick.get("twin_replica"),
                              fit_window=min(300.0, 0.5 * after), end_window=min(100.0, 0.1 * after))
     except ValueError:
         return {}
@@ -524,7 +525,7 @@ def _kick_stage(t, dens, L, kick) -> dict:
         return None if not np.isfinite(v) else float(v)
 
     out = {"kick_t": t_kick, "kick_mode": int(kick["mode"]), "kick_noise_amplitude": rows[0]["noise_amplitude"],
-           "kick_kind": str(kick.get("kind", "velocity"))}
+           "kick_kind": str(kick.get("kind", "velocity")), "kick_paired": bool(kick.get("paired", False))}
     lin = [r for r in rows if r["amplitude"] == "linear"]
     rows = [r for r in rows if r["amplitude"] != "linear"]
     keys = ("rate", "rate_err", "speed", "speed_err", "power_rate", "power_rate_err", "peak", "t_peak")

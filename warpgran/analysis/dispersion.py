@@ -403,7 +403,7 @@ KICK_MIN_SPAN = 0.2
 
 def kick_response(time, density, L: float, m: int, t_kick: float, amplitude_replica, noise_window: float = 200.0,
                   fit_window: float = 300.0, end_window: float = 100.0, n_boot: int = 200,
-                  seed: int = 0) -> list[dict]:
+                  seed: int = 0, twin_replica=None) -> list[dict]:
     """The density mode m's response to a kick given at ``t_kick`` (warpgran.perturb: a velocity
     wave v_x += A cos(2 pi m x / L + phase), or a density wave n (1 + A cos(...))), one row per
     amplitude A (sorted), then one row ``amplitude = "linear"`` pooling every kicked replica.
@@ -415,8 +415,7 @@ def kick_response(time, density, L: float, m: int, t_kick: float, amplitude_repl
     exp((sigma - i omega) t) whatever the amplitude. ``rate`` is sigma, the least-squares slope
     of ln|z| over ``fit_window`` from its peak within the first ``fit_window`` after the kick
     (``stage`` "decay"); a peak later than half that window is growth (``stage`` "growth"),
-    fitted from a tenth of the window after the kick up to the peak. The fit is cut where |z|
-    falls below three times its noise
+    fitted from a tenth of the window after the kick up to the peak. three times its noise
     floor (P_noise / replicas)^(1/2) (P_noise: the mean power over ``noise_window`` before the
     kick, every group pooled), or where the response stops being coherent: |z| below half the
     excess power's root (<|a_m|^2> - P_noise)^(1/2), as when grown clusters drift apart at
@@ -441,6 +440,12 @@ def kick_response(time, density, L: float, m: int, t_kick: float, amplitude_repl
     final_amplitude (mean |a_m| over the last ``end_window``), clustered (replicas whose mean
     |a_m| there exceeds KICK_CLUSTER_A), noise_amplitude (P_noise^(1/2)), and for plots
     ``coherent`` (|z| at every row) and ``rms`` (<|a_m|^2>^(1/2)).
+
+    ``twin_replica`` (a paired batch, ``perturb.paired``; -1: none): each replica's unkicked twin, which
+    shares its seed and so its trajectory up to the kick. Each kicked replica's a_m less its
+    twin's is its response with the noise subtracted until the two trajectories decorrelate;
+    its excess power is then <|a_m - a_twin|^2> (nothing subtracted). P_noise is the mean
+    power over ``noise_window`` before the kick, every group pooled.
     """
     t = np.asarray(time, float)
     dens = np.asarray(density, float)
@@ -456,6 +461,17 @@ def kick_response(time, density, L: float, m: int, t_kick: float, amplitude_repl
     p = np.abs(a) ** 2
     before = (t >= t_kick - noise_window) & (t < t_kick)
     p_noise = float(np.mean(p[before]))
+    p_sub = np.full(amp_rep.size, p_noise)  # power subtracted from each replica's
+    if twin_replica is not None:
+        twin = np.asarray(twin_replica, int)
+        if twin.shape != amp_rep.shape or np.any(twin >= amp_rep.size) or np.any(amp_rep[twin[twin >= 0]] != 0.0):
+            raise ValueError(f"twin_replica {twin.tolist()}: one index per replica, each naming a replica of "
+                             "amplitude 0 (or -1: none)")
+        kicked = (amp_rep != 0.0) & (twin >= 0)
+        a = a.copy()
+        a[:, kicked] -= a[:, twin[kicked]]
+        p = np.abs(a) ** 2
+        p_sub[kicked] = 0.0
     ia = np.flatnonzero(t >= t_kick)
     first = ia[t[ia] <= t_kick + fit_window]
     end = t >= t[-1] - end_window
@@ -469,8 +485,10 @@ def kick_response(time, density, L: float, m: int, t_kick: float, amplitude_repl
         norm = np.sum(w * gain)
         z = (a[:, idx] * w).sum(axis=1) / norm
         # |z|^2 from the powers: sum w^2 (|a|^2 - P_noise) / sum w^2 gain^2, which needs no common phase
-        pe = ((p[:, idx] - p_noise) * w**2).sum(axis=1) / np.sum(w**2 * gain**2)
-        return z, pe, np.sqrt(p_noise * np.sum(w**2)) / abs(norm)
+        pe = ((p[:, idx] - p_sub[idx]) * w**2).sum(axis=1) / np.sum(w**2 * gain**2)
+        # the standard error of z at every row, from the replicas' scatter about gain z
+        dev = (np.abs(a[:, idx] - gain * z[:, None]) ** 2 * w**2).sum(axis=1)
+        return z, pe, np.sqrt(dev * idx.size / max(idx.size - 1, 1)) / abs(norm)
 
     def fit(idx, w):
         """(sigma, speed, power rate, span), peak index and z of replicas idx."""
@@ -481,7 +499,8 @@ def kick_response(time, density, L: float, m: int, t_kick: float, amplitude_repl
             sel = (t >= t_kick + 0.1 * fit_window) & (t <= t[i0])
         else:
             sel = (t >= t[i0]) & (t <= t[i0] + fit_window)
-        bad = sel & ((az <= 3.0 * floor_z) | (az < 0.5 * np.sqrt(np.maximum(pe, 0.0))))
+        floor = 3.0 * float(np.mean(floor_z[sel]))  # (one level per window: a row's own error is too noisy)
+        bad = sel & ((az <= floor) | (az < 0.5 * np.sqrt(np.maximum(pe, 0.0))))
         bad[np.flatnonzero(sel)[:KICK_MIN_POINTS]] = False  # judged after the first points
         if bad.any():
             sel &= t < t[np.flatnonzero(bad)[0]]
