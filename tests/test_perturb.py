@@ -354,3 +354,29 @@ def test_paired_twins_cut_the_noise_early_on():
     assert paired["rate"] == pytest.approx(-gamma, rel=0.35) and abs(paired["rate"] + gamma) < 3 * paired["rate_err"]
     with pytest.raises(ValueError, match="twin_replica"):
         D.kick_response(t, dens, L, 1, 500.0, amp, twin_replica=np.arange(2 * n_seed))
+
+
+def test_a_density_kick_the_flow_cannot_take_fails_the_run_and_keeps_its_store(tmp_path, monkeypatch):
+    from warpgran import perturb as P
+    from warpgran.engine import SimulationError
+
+    monkeypatch.setattr(P, "DENSITY_SWEEPS", 1)  # (the real flows that failed took 200 sweeps: L = 561, A = 0.9)
+    # the frictional flow: ten touching layers compressed by 90%, one sweep of pushes
+    over = ["scale=ci", "output.progress=none", "run.t_end=2", "run.t_avg_start=0", "perturb.t=1", "perturb.kind=density",
+            "perturb.amplitude=[0.9]", "experiment.analysis=none"]
+    with pytest.raises(SimulationError, match=r"at t = 1[.0-9]*: perturb.amplitude = \[0.9\] is invalid for this flow"):
+        simulate(registry.compose("frictional_flow", over), str(tmp_path / "f"))
+    b = _open(tmp_path / "f")
+    assert b.attrs["status"] == "failed" and "perturb.amplitude" in b.attrs["message"]
+    assert b["time"].size >= 2 and not b.attrs.get("perturbed")  # the rows up to the kick are kept
+
+
+def test_a_strong_density_kick_leaves_no_disk_below_the_bumpy_floor(tmp_path):
+    """A = 0.99 on the dilute ci flow: the pushes resolve the overlaps and no disk is pushed
+    through the bumpy floor (the run goes on without a below-floor error)."""
+    simulate(registry.compose("clustering", BASE + ["perturb.t=1.5", "perturb.kind=density",
+                                                    "perturb.amplitude=[0.99]"]), str(tmp_path / "k"))
+    b = _open(tmp_path / "k")
+    assert b.attrs["status"] == "complete" and b.attrs["perturbed"]["overlap_after"] <= (
+        b.attrs["perturbed"]["overlap_before"] + 1e-3)
+    assert np.all(b["y"].values > 0)

@@ -22,6 +22,9 @@ from __future__ import annotations
 import numpy as np
 
 KINDS = ("velocity", "density")
+#: sweeps of the density kick's overlap pushes (a run's kick uses this; the L = 561 flow at A = 0.9
+#: still held overlaps of 0.06 after 200, session 11)
+DENSITY_SWEEPS = 200
 
 
 def amplitudes(perturb: dict, n_replicas: int) -> np.ndarray:
@@ -74,7 +77,7 @@ def _pairs(x, radius, replica, L):
 def _floor_overlaps(x, radius, floor, L):
     """(disk, overlap, normal floor->disk) of disks overlapping the floor (flat: y = 0; bumpy:
     its fixed disks); empty without a floor."""
-    if floor.kind == "flat":
+    if floor.kind == "flat":  # (a disk pushed below y = 0 overlaps by more than r: pushed back up)
         ov = radius - x[:, 1]
         keep = ov > 0
         nrm = np.tile([0.0, 1.0], (int(keep.sum()), 1))
@@ -88,7 +91,8 @@ def _floor_overlaps(x, radius, floor, L):
     ii, oo, nn = [], [], []
     for dk in (-1, 0, 1):
         f = fx[(k + dk) % floor.n_s]
-        d = np.stack([x[near, 0] - f, x[near, 1]], axis=1)
+        # (|y|: a disk pushed below a floor disk's centre is pushed back up, never on through)
+        d = np.stack([x[near, 0] - f, np.abs(x[near, 1])], axis=1)
         d[:, 0] -= L * np.round(d[:, 0] / L)
         dist = np.hypot(d[:, 0], d[:, 1])
         ov = radius[near] + rf - dist
@@ -100,7 +104,7 @@ def _floor_overlaps(x, radius, floor, L):
 
 
 def density_kick(x, radius, replica, L: float, floor, mode: int, phase: float, amp,
-                 sweeps: int = 200) -> tuple[np.ndarray, dict]:
+                 sweeps: int | None = None) -> tuple[np.ndarray, dict]:
     """(new positions (n, 2), report) of the density perturbation (module doc). The report:
     the deepest overlap before (``overlap_before``) and after (``overlap_after``), how many
     pushes the sweeps made (``pushes``) and how many disks they moved (``pushed_disks``).
@@ -108,6 +112,8 @@ def density_kick(x, radius, replica, L: float, floor, mode: int, phase: float, a
     back to the deepest one before the kick (plus 1e-3 of a diameter): the flow is too dense
     to be compressed that much."""
     from .material import ParameterError
+
+    sweeps = DENSITY_SWEEPS if sweeps is None else int(sweeps)
 
     x = np.asarray(x, float).copy()
     radius = np.asarray(radius, float)
