@@ -48,7 +48,8 @@ def load(store):
            float(kick.get("phase", 0.0)))
     amp = np.asarray(kick_amplitudes(kick), float)
     twin = np.asarray(kick.get("twin_replica") or [-1] * amp.size, int)  # a paired batch's unkicked twins
-    return key, t[:n], rho[:n], amp, twin
+    seeds = {int(r["seed"]) for r in (g.attrs.get("replicas") or [])}
+    return key, t[:n], rho[:n], amp, twin, seeds
 
 
 def main(argv=None):
@@ -59,9 +60,14 @@ def main(argv=None):
     ap.add_argument("--end-window", type=float, default=100.0)
     ap.add_argument("--out", default=None, help="figure path (png)")
     args = ap.parse_args(argv)
-    groups = {}
+    groups, seen = {}, {}
     for s in args.stores:
-        key, t, rho, amp, twin = load(s)
+        key, t, rho, amp, twin, seeds = load(s)
+        for other, (k2, seeds2) in seen.items():
+            if k2[0] == key[0] and seeds & seeds2:
+                raise SystemExit(f"{s} and {other} share seeds {sorted(seeds & seeds2)} at L = {key[0]:g}: their "
+                                 "replicas start alike and are not independent; pool stores of distinct seeds")
+        seen[s] = (key, seeds)
         groups.setdefault(key, []).append((t, rho, amp, twin))
     results = {}
     for key, runs in sorted(groups.items()):

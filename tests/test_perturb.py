@@ -31,7 +31,7 @@ def test_kick_is_the_velocity_wave_less_its_mean_and_leaves_du0_untouched(tmp_pa
     # the analysis reads the batch by amplitude, not as one ensemble
     assert m["kick_amplitude"] == [0.0, 0.8] and m["kick_replicas"] == [1, 1] and m["kick_mode"] == 2
     assert "linear_growth_rate" not in m and "stable_damping_rate" not in m
-    assert m["onset_from"] == pytest.approx(301.5) and m["replicas_clustered"] == 0  # the kick is no onset
+    assert m["onset_from"] == pytest.approx(2.25) and m["replicas_clustered"] == 0  # the kick is no onset (a short run: half its rest)
     a, b = _open(ref), _open(kicked)
     assert b.attrs["perturbed"]["amplitude_replica"] == [0.0, 0.8] and b.attrs["perturbed"]["t"] == pytest.approx(1.5)
     assert [r["perturb_amplitude"] for r in b.attrs["replicas"]] == [0.0, 0.8]
@@ -350,7 +350,8 @@ def test_paired_twins_cut_the_noise_early_on():
     plain = {r["amplitude"]: r for r in D.kick_response(t, dens, L, 1, 500.0, amp)}[1.0]
     i = int(np.flatnonzero(t == 520)[0])
     want = 0.03 * np.exp(-20 * gamma)
-    assert paired["rms"][i] < 1.15 * want and plain["rms"][i] > 1.3 * want
+    assert paired["rms_response"][i] < 1.15 * want and plain["rms_response"][i] > 1.3 * want
+    assert paired["rms"][i] == pytest.approx(plain["rms"][i])  # each replica's own |a|, twins or not
     assert paired["rate"] == pytest.approx(-gamma, rel=0.35) and abs(paired["rate"] + gamma) < 3 * paired["rate_err"]
     with pytest.raises(ValueError, match="twin_replica"):
         D.kick_response(t, dens, L, 1, 500.0, amp, twin_replica=np.arange(2 * n_seed))
@@ -380,3 +381,27 @@ def test_a_strong_density_kick_leaves_no_disk_below_the_bumpy_floor(tmp_path):
     assert b.attrs["status"] == "complete" and b.attrs["perturbed"]["overlap_after"] <= (
         b.attrs["perturbed"]["overlap_before"] + 1e-3)
     assert np.all(b["y"].values > 0)
+
+
+@pytest.mark.parametrize("t_kick", [0.0, 1.5])
+def test_a_ctrl_c_held_off_until_the_kick_is_done_loses_no_row(tmp_path, monkeypatch, t_kick):
+    """A Ctrl-C during the kick is raised when the kick is done, before the kick's row is
+    written: the resumed run writes it, and ends equal to the uninterrupted run."""
+    import warpgran.run as R
+
+    over = BASE + [f"perturb.t={t_kick}", "perturb.amplitude=[0.6]"]
+    simulate(registry.compose("clustering", over), str(tmp_path / "ref"))
+    real = R._kick
+
+    def kick_then_ctrl_c(*args):
+        real(*args)
+        raise KeyboardInterrupt("held off until the kick was done")
+
+    monkeypatch.setattr(R, "_kick", kick_then_ctrl_c)
+    with pytest.raises(KeyboardInterrupt):
+        simulate(registry.compose("clustering", over), str(tmp_path / "cut"))
+    monkeypatch.setattr(R, "_kick", real)
+    simulate(registry.compose(None, [f"resume={tmp_path / 'cut'}", "output.progress=none"]), "unused")
+    a, b = _open(tmp_path / "ref"), _open(tmp_path / "cut")
+    for v in ("time", "energy", "x", "vx", "snap_time"):
+        assert np.array_equal(a[v].values, b[v].values), v

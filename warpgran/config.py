@@ -368,6 +368,9 @@ def check_perturb(cfg, scene) -> dict | None:
     if engine_of(cfg) != "dem":
         raise ParameterError("perturb.t is invalid with engine=event_driven: the kick is built for the soft-disk "
                              "engine; allowed: perturb.t=null, or engine=dem")
+    if kind == "density" and cfg.scenario.kind == "gas":
+        raise ParameterError("perturb.kind = density is invalid for scenario.kind = gas (periodic in y, which its "
+                             "overlap pushes do not handle); allowed: kind=velocity, or a slope")
     if cfg.scenario.kind not in ("slope", "gas"):
         raise ParameterError(f"perturb.t is invalid for scenario.kind = {cfg.scenario.kind}: allowed only for the "
                              "many-disk scenes (slope, gas)")

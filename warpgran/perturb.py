@@ -10,11 +10,11 @@ Replica r gets amplitude A_r = amplitude[r % len(amplitude)], with k = 2 pi m / 
   D_t n = -n div v) the density mode starts to grow as -i (k A_r / 2) e^(i phase) t.
 - ``density``: each disk moves along the slope by xi(x) = -(A_r / k) sin(k x + phase), so the
   density becomes n (1 + A_r cos(k x + phase)) to first order (n' = -n dxi/dx, eq. 5.1
-  integrated over the displacement): the mode's amplitude a_m = (A_r / 2) e^(i phase) at once
-  (dispersion.mode_amplitude). |A_r| < 1 keeps the map one to one. Pairs the move pushed
-  deeper into each other (or into the floor) than the deepest overlap before it are pushed
-  apart along their normal, a few sweeps, so that no spring energy is injected beyond the
-  flow's own.
+  integrated over the displacement): the mode's amplitude a_m = e^(i phase) J_1(A_r) ~
+  (A_r / 2) e^(i phase) at once (dispersion.mode_amplitude). |A_r| < 1 keeps the map one to
+  one. Each contact the move pushed deeper (pairs, or disk and floor) is pushed back along its
+  normal to its own overlap before the kick, and a new contact to none, in sweeps: the springs
+  hold no more energy than before, to 1e-3 of a diameter per contact.
 """
 
 from __future__ import annotations
@@ -46,8 +46,8 @@ def velocity_kick(x, mass, replica, n_replicas: int, L: float, mode: int, phase:
 
 
 def _pairs(x, radius, replica, L):
-    """(i, j, overlap, normal i->j) of every pair of disks of one replica that overlap, with the
-    minimum image along the periodic x (scipy's KD tree, periodic in x)."""
+    """(i, j, overlap, normal i->j) of every pair (i < j) of disks of one replica that overlap,
+    with the minimum image along the periodic x (scipy's KD tree, periodic in x)."""
     from scipy.spatial import cKDTree
 
     out_i, out_j = [], []
@@ -56,8 +56,8 @@ def _pairs(x, radius, replica, L):
         idx = np.flatnonzero(replica == r)
         p = x[idx].copy()
         p[:, 0] %= L
-        y0 = p[:, 1].min()
-        p[:, 1] -= y0
+        p[p[:, 0] >= L, 0] = 0.0  # (-1e-17 % L == L)
+        p[:, 1] -= p[:, 1].min()
         box = [L, 2.0 * p[:, 1].max() + 4.0 * d_max]  # y is open: a box too tall to wrap
         pr = cKDTree(p, boxsize=box).query_pairs(d_max, output_type="ndarray")
         if pr.size:
@@ -75,84 +75,111 @@ def _pairs(x, radius, replica, L):
 
 
 def _floor_overlaps(x, radius, floor, L):
-    """(disk, overlap, normal floor->disk) of disks overlapping the floor (flat: y = 0; bumpy:
-    its fixed disks); empty without a floor."""
-    if floor.kind == "flat":  # (a disk pushed below y = 0 overlaps by more than r: pushed back up)
+    """(disk, floor disk (0 for the flat floor), overlap, normal floor->disk) of disks
+    overlapping the floor (flat: y = 0; bumpy: its fixed disks); empty without a floor. A disk
+    pushed below the floor (y < 0) counts as overlapping by as much as lifts it back on top."""
+    none = (np.zeros(0, int), np.zeros(0, int), np.zeros(0), np.zeros((0, 2)))
+    if floor.kind == "flat":
         ov = radius - x[:, 1]
         keep = ov > 0
-        nrm = np.tile([0.0, 1.0], (int(keep.sum()), 1))
-        return np.flatnonzero(keep), ov[keep], nrm
+        return np.flatnonzero(keep), np.zeros(int(keep.sum()), int), ov[keep], np.tile([0.0, 1.0], (int(keep.sum()), 1))
     if floor.kind != "bumpy":
-        return np.zeros(0, int), np.zeros(0), np.zeros((0, 2))
+        return none
     rf = 0.5 * floor.diameter
     near = np.flatnonzero(x[:, 1] < rf + radius)
     fx = floor.disk_positions()[:, 0]
     k = np.rint((x[near, 0] % L) / floor.spacing).astype(int)
-    ii, oo, nn = [], [], []
+    ii, ff, oo, nn = [], [], [], []
+    below = x[near, 1] < 0
     for dk in (-1, 0, 1):
-        f = fx[(k + dk) % floor.n_s]
-        # (|y|: a disk pushed below a floor disk's centre is pushed back up, never on through)
-        d = np.stack([x[near, 0] - f, np.abs(x[near, 1])], axis=1)
+        fk = (k + dk) % floor.n_s
+        d = np.stack([x[near, 0] - fx[fk], x[near, 1]], axis=1)
         d[:, 0] -= L * np.round(d[:, 0] / L)
         dist = np.hypot(d[:, 0], d[:, 1])
         ov = radius[near] + rf - dist
+        nrm = d / np.maximum(dist, 1e-300)[:, None]
+        if dk == 0:  # below the floor: straight up, onto the floor disks' tops
+            ov = np.where(below, radius[near] + rf - x[near, 1], ov)
+            nrm[below] = [0.0, 1.0]
+        elif below.any():
+            ov = np.where(below, 0.0, ov)
         keep = ov > 0
         ii.append(near[keep])
+        ff.append(fk[keep])
         oo.append(ov[keep])
-        nn.append(d[keep] / np.maximum(dist[keep], 1e-300)[:, None])
-    return np.concatenate(ii), np.concatenate(oo), np.concatenate(nn)
+        nn.append(nrm[keep])
+    return np.concatenate(ii), np.concatenate(ff), np.concatenate(oo), np.concatenate(nn)
 
 
 def density_kick(x, radius, replica, L: float, floor, mode: int, phase: float, amp,
                  sweeps: int | None = None) -> tuple[np.ndarray, dict]:
-    """(new positions (n, 2), report) of the density perturbation (module doc). The report:
-    the deepest overlap before (``overlap_before``) and after (``overlap_after``), how many
-    pushes the sweeps made (``pushes``) and how many disks they moved (``pushed_disks``).
-    Raises ParameterError naming perturb.amplitude when the sweeps cannot bring every overlap
-    back to the deepest one before the kick (plus 1e-3 of a diameter): the flow is too dense
-    to be compressed that much."""
+    """(new positions (n, 2), report) of the density perturbation (module doc). Each pair (and
+    disk-floor contact) the move pushed deeper than it was before the kick is pushed back along
+    its normal to its own overlap before (a new contact: to none), in sweeps. The report: the
+    deepest overlap before (``overlap_before``) and after (``overlap_after``), the largest
+    excess over a pair's own overlap left (``excess_after``), the sums of squared overlaps (the
+    normal springs' energy over k_n / 2) before and after (``overlap2_before``,
+    ``overlap2_after``), the pushes the sweeps made (``pushes``) and the disks they moved
+    (``pushed_disks``). Raises ParameterError naming perturb.amplitude when the sweeps leave an
+    excess above 1e-3 of a diameter: the flow is too dense to be compressed that much."""
     from .material import ParameterError
 
     sweeps = DENSITY_SWEEPS if sweeps is None else int(sweeps)
-
     x = np.asarray(x, float).copy()
     radius = np.asarray(radius, float)
     amp = np.asarray(amp, float)
+    n = x.shape[0]
+    n_f = max(1, floor.n_s)
     k = 2.0 * np.pi * mode / L
 
-    def deepest(p):
-        _, _, ov, _ = _pairs(p, radius, replica, L)
-        _, ovf, _ = _floor_overlaps(p, radius, floor, L)
-        return max(float(ov.max()) if ov.size else 0.0, float(ovf.max()) if ovf.size else 0.0)
+    def contacts(p):
+        i, j, ov, nrm = _pairs(p, radius, replica, L)
+        fi, fk, fov, fn = _floor_overlaps(p, radius, floor, L)
+        return (i, j, ov, nrm, i.astype(np.int64) * n + j), (fi, fov, fn, fi.astype(np.int64) * n_f + fk)
 
-    allowed = deepest(x)
+    def own(keys, table_keys, table_ov):
+        """Each contact's overlap before the kick (0: a new contact)."""
+        if not table_keys.size:
+            return np.zeros(keys.size)
+        pos = np.clip(np.searchsorted(table_keys, keys), 0, table_keys.size - 1)
+        return np.where(table_keys[pos] == keys, table_ov[pos], 0.0)
+
+    (i0, j0, ov0, _, key0), (_, fov0, _, fkey0) = contacts(x)
+    o0, fo0 = np.argsort(key0), np.argsort(fkey0)
+    key0, ov0, fkey0, fov0 = key0[o0], ov0[o0], fkey0[fo0], fov0[fo0]
+    before = max(float(ov0.max()) if ov0.size else 0.0, float(fov0.max()) if fov0.size else 0.0)
+    e_before = float(np.sum(ov0**2) + np.sum(fov0**2))
+
     x[:, 0] += -(amp[replica] / k) * np.sin(k * x[:, 0] + phase)
     x[:, 0] %= L
     pushes = 0
-    moved = np.zeros(x.shape[0], bool)
-    for _ in range(sweeps):
-        i, j, ov, nrm = _pairs(x, radius, replica, L)
-        bad = ov > allowed
-        fi, fov, fn = _floor_overlaps(x, radius, floor, L)
-        fbad = fov > allowed
-        if not bad.any() and not fbad.any():
+    moved = np.zeros(n, bool)
+    excess = 0.0
+    for _ in range(sweeps + 1):
+        (i, j, ov, nrm, key), (fi, fov, fn, fkey) = contacts(x)
+        ex = ov - own(key, key0, ov0)
+        fex = fov - own(fkey, fkey0, fov0)
+        excess = max(float(ex.max()) if ex.size else 0.0, float(fex.max()) if fex.size else 0.0)
+        bad, fbad = ex > 1e-9, fex > 1e-9
+        if _ == sweeps or not (bad.any() or fbad.any()):
             break
         shift = np.zeros_like(x)
         # each disk of a pair moves half the excess apart (a touch more, so the sweeps converge)
-        s = 0.5 * (ov[bad] - allowed)[:, None] * 1.01 * nrm[bad]
+        s = 0.5 * ex[bad][:, None] * 1.01 * nrm[bad]
         np.add.at(shift, i[bad], -s)
         np.add.at(shift, j[bad], s)
-        np.add.at(shift, fi[fbad], (fov[fbad] - allowed)[:, None] * 1.01 * fn[fbad])
+        np.add.at(shift, fi[fbad], fex[fbad][:, None] * 1.01 * fn[fbad])
         x += shift
         x[:, 0] %= L
         pushes += int(bad.sum() + fbad.sum())
         moved |= np.any(shift != 0, axis=1)
-    after = deepest(x)
-    tol = allowed + 1e-3 * 2.0 * float(np.max(radius))
-    if after > tol:
+    tol = 1e-3 * 2.0 * float(np.max(radius))
+    if excess > tol:
         raise ParameterError(
             f"perturb.amplitude = {sorted(set(np.asarray(amp).tolist()))} is invalid for this flow: the density kick "
-            f"leaves overlaps of {after:.3g} after {sweeps} sweeps (allowed: up to {tol:.3g}, the deepest before the "
-            "kick); allowed: smaller |A| for kind=density, or kind=velocity")
-    return x, {"overlap_before": allowed, "overlap_after": after, "pushes": pushes,
-               "pushed_disks": int(moved.sum())}
+            f"leaves contacts {excess:.3g} deeper than before it after {sweeps} sweeps (allowed: up to {tol:.3g}); "
+            "allowed: smaller |A| for kind=density, or kind=velocity")
+    after = max(float(ov.max()) if ov.size else 0.0, float(fov.max()) if fov.size else 0.0)
+    return x, {"overlap_before": before, "overlap_after": after, "excess_after": excess,
+               "overlap2_before": e_before, "overlap2_after": float(np.sum(ov**2) + np.sum(fov**2)),
+               "pushes": pushes, "pushed_disks": int(moved.sum())}

@@ -293,6 +293,14 @@ def _simulate(cfg, run_dir: str, stop_after_rows: int | None = None) -> dict:
         # checkpoint must still mark the store "interrupted"
         if step_kick == sim.step and not kicked[0]:
             _kick(sim, scene, perturb, store, kicked)  # at t = 0 (or a resumed run stopped right at it)
+        if resume and sim.step % n_every == 0 and (
+                store.n_time == 0 or int(store.read("step")[store.n_time - 1]) < sim.step):
+            # a run interrupted right after a kick on the row cadence (the Ctrl-C held off until
+            # the kick was done) checkpointed before writing that row: write it now
+            st, _, _, obs = record_row()
+            if sim.step == 0 or (rows_per_snap and (sim.step // n_every) % rows_per_snap == 0):
+                record_snapshot(st, obs)
+            store.flush(sim.step)
         if not resume:
             st, _, _, obs = record_row()
             record_snapshot(st, obs)
@@ -488,8 +496,9 @@ def _give_kick(sim, scene, perturb, store, P) -> None:
             raise SimulationError(f"at t = {sim.time:.6g}: {exc}") from None
         sim.set_positions(x)
         info.update(report)
-        log.info("perturb: density kick moved the disks; deepest overlap %.3g before, %.3g after (%d pushes)",
-                 report["overlap_before"], report["overlap_after"], report["pushes"])
+        log.info("perturb: density kick moved the disks; deepest overlap %.3g before, %.3g after; sum of squared "
+                 "overlaps %.3g before, %.3g after (%d pushes)", report["overlap_before"], report["overlap_after"],
+                 report["overlap2_before"], report["overlap2_after"], report["pushes"])
     store.set_attrs(perturbed=info)
     log.info("perturb: %s wave m = %d given at t = %.6g (amplitudes %s over the replicas)", perturb["kind"], mode,
              sim.time, ", ".join(f"{v:g}" for v in perturb["amplitude"]))

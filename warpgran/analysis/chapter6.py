@@ -317,7 +317,8 @@ def clustering(run_dir, store_path, cfg, mat) -> dict:
     a_on = a_all
     if kick:  # a kick's own spike of A is no onset: count only clusters standing KICK_ONSET_DELAY after it
         a_on = a_all.copy()
-        a_on[t < float(kick["t"]) + KICK_ONSET_DELAY] = 0.0
+        delay = min(KICK_ONSET_DELAY, 0.5 * (float(t[-1]) - float(kick["t"])))  # (a short run: half its rest)
+        a_on[t < float(kick["t"]) + delay] = 0.0
     onsets = [onset_time(t, a_on[:, r]) for r in range(a_all.shape[1])]
     a = a_all[:, 0]
     t_on, thr = onsets[0]
@@ -339,7 +340,7 @@ def clustering(run_dir, store_path, cfg, mat) -> dict:
                 "onset_time": t_on, "onset_threshold": thr})
     out = _batch_onsets(out, onsets, t, a_on)
     if kick:
-        out["onset_from"] = float(kick["t"]) + KICK_ONSET_DELAY
+        out["onset_from"] = float(kick["t"]) + delay
     out.update(_kinematics(ds, t, a_all, onsets, run_dir, plt))
     if ds.attrs.get("perturbed"):
         # a kicked batch mixes amplitudes: its replicas are no one ensemble for the linear or the

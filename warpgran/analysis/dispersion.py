@@ -415,9 +415,9 @@ def kick_response(time, density, L: float, m: int, t_kick: float, amplitude_repl
     exp((sigma - i omega) t) whatever the amplitude. ``rate`` is sigma, the least-squares slope
     of ln|z| over ``fit_window`` from its peak within the first ``fit_window`` after the kick
     (``stage`` "decay"); a peak later than half that window is growth (``stage`` "growth"),
-    fitted from a tenth of the window after the kick up to the peak. three times its noise
-    floor (P_noise / replicas)^(1/2) (P_noise: the mean power over ``noise_window`` before the
-    kick, every group pooled), or where the response stops being coherent: |z| below half the
+    fitted from a tenth of the window after the kick up to the peak. The fit is cut where |z|
+    falls below three times its standard error (from the replicas' scatter about z, averaged
+    over the window), or where the response stops being coherent: |z| below half the
     excess power's root (<|a_m|^2> - P_noise)^(1/2), as when grown clusters drift apart at
     their own speeds. ``speed`` = omega L / (2 pi m) from the phase over the same span;
     ``power_rate`` the slope of ln(<|a_m|^2> - P_noise) / 2 there (it needs no common phase).
@@ -438,8 +438,9 @@ def kick_response(time, density, L: float, m: int, t_kick: float, amplitude_repl
     each replica's A. Each row: amplitude (A), replicas, peak (|z| at its peak), t_peak (time
     after the kick), stage, rate, rate_err, speed, speed_err, power_rate, power_rate_err, fit_span,
     final_amplitude (mean |a_m| over the last ``end_window``), clustered (replicas whose mean
-    |a_m| there exceeds KICK_CLUSTER_A), noise_amplitude (P_noise^(1/2)), and for plots
-    ``coherent`` (|z| at every row) and ``rms`` (<|a_m|^2>^(1/2)).
+    |a_m| there exceeds KICK_CLUSTER_A, each replica's own a_m), noise_amplitude
+    (P_noise^(1/2)), and for plots ``coherent`` (|z| at every row), ``rms`` (<|a_m|^2>^(1/2),
+    each replica's own) and ``rms_response`` (the same after the twins' subtraction).
 
     ``twin_replica`` (a paired batch, ``perturb.paired``; -1: none): each replica's unkicked twin, which
     shares its seed and so its trajectory up to the kick. Each kicked replica's a_m less its
@@ -458,7 +459,8 @@ def kick_response(time, density, L: float, m: int, t_kick: float, amplitude_repl
                          f"(noise_window = {noise_window:g} before it, end_window = {end_window:g} after, within the "
                          f"data's t = {t[0]:g} ... {t[-1]:g})")
     a = mode_amplitude(dens, m)  # (rows, replicas), complex
-    p = np.abs(a) ** 2
+    raw = np.abs(a)  # each replica's own |a_m| (clusters are counted on it, twins or not)
+    p = raw ** 2
     before = (t >= t_kick - noise_window) & (t < t_kick)
     p_noise = float(np.mean(p[before]))
     p_sub = np.full(amp_rep.size, p_noise)  # power subtracted from each replica's
@@ -529,8 +531,9 @@ def kick_response(time, density, L: float, m: int, t_kick: float, amplitude_repl
                     boots.append(b[:3])
         boots = np.array(boots).reshape(-1, 3)
         fin = [boots[np.isfinite(boots[:, c]), c] for c in range(3)]
-        err = [float(np.std(f)) if f.size > 2 else np.nan for f in fin]
-        final = np.abs(a[end][:, idx]).mean(axis=0)
+        # (an error from fewer than half the resamples would be too low: those that fail are the wide ones)
+        err = [float(np.std(f)) if f.size >= max(3, n_boot // 2) else np.nan for f in fin]
+        final = raw[end][:, idx].mean(axis=0)
         return {
             "amplitude": label, "replicas": int(n), "peak": float(np.abs(z[i0])), "t_peak": float(t[i0] - t_kick),
             "stage": "growth" if t[i0] - t_kick >= 0.5 * fit_window else "decay",
@@ -538,7 +541,7 @@ def kick_response(time, density, L: float, m: int, t_kick: float, amplitude_repl
             "power_rate": prate, "power_rate_err": err[2], "fit_span": span,
             "final_amplitude": float(final.mean()), "clustered": int(np.sum(final > KICK_CLUSTER_A)),
             "noise_amplitude": float(np.sqrt(p_noise)), "coherent": np.abs(z),
-            "rms": np.sqrt(p[:, idx].mean(axis=1)),
+            "rms": np.sqrt((raw[:, idx] ** 2).mean(axis=1)), "rms_response": np.sqrt(p[:, idx].mean(axis=1)),
         }
 
     rows = []
@@ -547,7 +550,8 @@ def kick_response(time, density, L: float, m: int, t_kick: float, amplitude_repl
         idx = np.flatnonzero(amp_rep == amp)
         rows.append(row(float(amp), idx, np.ones(idx.size)))
     linear = True
-    calm = [r["amplitude"] for r in rows if r["amplitude"] != 0 and r["clustered"] == 0]
+    calm = [r["amplitude"] for r in rows
+            if r["amplitude"] != 0 and r["clustered"] == 0 and np.isfinite(r["final_amplitude"])]
     idx = np.flatnonzero(np.isin(amp_rep, calm))
     if idx.size:
         rows.append(row("linear", idx, amp_rep[idx]))
