@@ -25,6 +25,10 @@ KINDS = ("velocity", "density")
 #: sweeps of the density kick's overlap pushes (a run's kick uses this; the L = 561 flow at A = 0.9
 #: still held overlaps of 0.06 after 200, session 11)
 DENSITY_SWEEPS = 200
+#: each push moves a contact this many times its excess apart: over-relaxed, so that a real
+#: L = 501 flow kicked at A = 0.8 and 0.9 converges within the sweeps (at 1.01 it did not);
+#: an overshoot leaves a gap, no energy
+PUSH_FACTOR = 1.5
 
 
 def amplitudes(perturb: dict, n_replicas: int) -> np.ndarray:
@@ -164,11 +168,11 @@ def density_kick(x, radius, replica, L: float, floor, mode: int, phase: float, a
         if _ == sweeps or not (bad.any() or fbad.any()):
             break
         shift = np.zeros_like(x)
-        # each disk of a pair moves half the excess apart (a touch more, so the sweeps converge)
-        s = 0.5 * ex[bad][:, None] * 1.01 * nrm[bad]
+        # each disk of a pair moves half the excess apart (times PUSH_FACTOR)
+        s = 0.5 * ex[bad][:, None] * PUSH_FACTOR * nrm[bad]
         np.add.at(shift, i[bad], -s)
         np.add.at(shift, j[bad], s)
-        np.add.at(shift, fi[fbad], fex[fbad][:, None] * 1.01 * fn[fbad])
+        np.add.at(shift, fi[fbad], fex[fbad][:, None] * PUSH_FACTOR * fn[fbad])
         x += shift
         x[:, 0] %= L
         pushes += int(bad.sum() + fbad.sum())
