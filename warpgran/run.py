@@ -165,7 +165,7 @@ def _simulate(cfg, run_dir: str, stop_after_rows: int | None = None) -> dict:
     if C.engine_of(cfg) == "event_driven":
         perturb = C.check_perturb(cfg, scene)  # (refuses one: the kick is the soft-disk engine's)
     total = int(round(cfg.run.t_end / sim.dt))
-    # the step of the kick (none: -1); a resumed run past it, or one whose store says it was given, skips it
+    # the step of the kick (none: -1); whether it was given is the checkpoint's record (``kicked`` below)
     step_kick = int(round(perturb["t"] / sim.dt)) if perturb else -1
     n_every = max(1, int(round(cfg.output.every / sim.dt)))
     # snapshots every k rows (the snapshot cadence is rounded to a multiple of the row cadence)
