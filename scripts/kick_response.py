@@ -122,7 +122,7 @@ def main(argv=None):
             a1.axhline(D.KICK_CLUSTER_A, color="0.5", ls="--")
             a1.set(xlabel="t - t_kick", ylabel=f"|a_{m}| of each replica", title="each replica")
         fig.tight_layout()
-        fig.savefig(args.out, dpi=80)
+        fig.savefig(args.out, dpi=70)
         print(f"figure: {args.out}")
     return results
 
