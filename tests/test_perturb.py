@@ -165,6 +165,9 @@ def test_kick_response_of_grown_clusters_counts_them_and_stops_the_fit_where_the
         ("perturb.amplitude=[]", r"perturb.amplitude = \[\] is invalid: allowed a non-empty list"),
         ("perturb.amplitude=[0,fast]", r"perturb.amplitude = \[0, 'fast'\] is invalid: allowed a list of numbers"),
         ("perturb.kind=pressure", r"perturb.kind = 'pressure' is invalid: allowed velocity, density"),
+        ("perturb.amplitude=[0,1e6]", r"invalid for kind=velocity: allowed \|A\| <= 50"),
+        ("+perturb.amp=1", r"perturb.amp is not a setting: allowed keys of perturb are amplitude, kind"),
+        ("+run.speed=2", r"run.speed is not a setting: allowed keys of run are"),
         ("perturb.kind=density perturb.amplitude=[0.5,1.2]", r"allowed \|A\| < 1"),
     ],
 )

@@ -321,6 +321,10 @@ def replica_table(cfg) -> list[dict]:
     return rows
 
 
+#: the largest velocity-kick amplitude accepted
+VELOCITY_KICK_MAX = 50.0
+
+
 def perturb_amplitudes(pt) -> list[float]:
     """perturb.amplitude as a list of finite floats (ParameterError naming it otherwise)."""
     raw = pt.get("amplitude")
@@ -332,6 +336,10 @@ def perturb_amplitudes(pt) -> list[float]:
     if not amp or not all(math.isfinite(v) for v in amp):
         raise ParameterError(f"perturb.amplitude = {raw} is invalid: allowed a non-empty list of finite numbers")
     kind = pt.get("kind", "velocity")
+    if kind == "velocity" and not all(abs(v) <= VELOCITY_KICK_MAX for v in amp):
+        raise ParameterError(f"perturb.amplitude = {raw} is invalid for kind=velocity: allowed |A| <= "
+                             f"{VELOCITY_KICK_MAX:g} (the flows here move at ~3-10; a larger kick is a new flow, "
+                             "not a perturbation of this one)")
     if kind == "density" and not all(abs(v) < 1 for v in amp):
         raise ParameterError(f"perturb.amplitude = {raw} is invalid for kind=density: allowed |A| < 1 (the relative "
                              "density amplitude; at |A| >= 1 the displacement folds the flow over itself)")
@@ -401,11 +409,32 @@ def engine_of(cfg) -> str:
     return eng
 
 
+def check_known_keys(cfg) -> None:
+    """A key added with Hydra's ``+`` (``+perturb.amp=1``) that no schema section has stops here,
+    named, instead of being ignored."""
+    import dataclasses
+
+    top = {f.name: f for f in dataclasses.fields(Config)}
+    for name, f in top.items():
+        node = cfg.get(name)
+        schema = f.default_factory if f.default_factory is not dataclasses.MISSING else None
+        if node is None or not (isinstance(schema, type) and dataclasses.is_dataclass(schema)) or not hasattr(node, "keys"):
+            continue
+        if schema in (ExperimentConf,):  # (an experiment's own keys: params, analysis, ...)
+            continue
+        allowed = {g.name for g in dataclasses.fields(schema)}
+        unknown = sorted(set(node.keys()) - allowed)
+        if unknown:
+            raise ParameterError(f"{name}.{unknown[0]} is not a setting: allowed keys of {name} are "
+                                 f"{', '.join(sorted(allowed))}")
+
+
 def build(cfg):
     """(scene, materials, simulation kwargs) from a composed, scaled config. Raises
     ParameterError naming the parameter, before anything is allocated on a device.
     For ``engine=event_driven`` the material is None (the hard-disk model is built by
     :func:`warpgran.event_driven.from_config`, which calls this for the scene)."""
+    check_known_keys(cfg)
     run, integ = cfg.run, cfg.integrator
     if not (run.t_end > 0 and math.isfinite(run.t_end)):
         raise ParameterError(f"run.t_end = {run.t_end} is invalid: allowed range is t_end > 0")

@@ -156,14 +156,13 @@ def _simulate(cfg, run_dir: str, stop_after_rows: int | None = None) -> dict:
         from .event_driven import from_config
 
         scene, mat, sim = from_config(cfg)  # validates the model before anything runs
+        perturb = C.check_perturb(cfg, scene)  # (refuses one: the kick is the soft-disk engine's)
         log.info("engine=event_driven: %s", mat.describe())
     else:
         scene, mat, kwargs = C.build(cfg)
         perturb = C.check_perturb(cfg, scene)
         sim = Simulation(scene, mat, **kwargs)  # validates dt and device before any kernel runs
         log.info("physics: %s", ", ".join(f"{k}={v}" for k, v in sim.physics.items()))
-    if C.engine_of(cfg) == "event_driven":
-        perturb = C.check_perturb(cfg, scene)  # (refuses one: the kick is the soft-disk engine's)
     total = int(round(cfg.run.t_end / sim.dt))
     # the step of the kick (none: -1); whether it was given is the checkpoint's record (``kicked`` below)
     step_kick = int(round(perturb["t"] / sim.dt)) if perturb else -1
