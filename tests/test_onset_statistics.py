@@ -63,6 +63,12 @@ def test_growth_comparison_recovers_each_runs_growth_rate(tmp_path, capsys):
     assert mod.choice_labels([{"integrator": {"sliding": "literal"}, "run": {"device": "cpu"}},
                               {"integrator": {"sliding": "cundall"}, "run": {"device": "cuda"}}]) == [
         "reference", "integrator.sliding=cundall"]
+    # a key the reference's (older) config lacks is no difference; its values are compared
+    # between the runs that have it
+    assert mod.choice_labels([{"scenario": {"alpha": 3.5}},
+                              {"scenario": {"alpha": 3.0, "omega0": 0.0}},
+                              {"scenario": {"alpha": 3.5, "omega0": 0.5}}]) == [
+        "reference", "scenario.alpha=3.0", "scenario.omega0=0.5"]
     out_dir = tmp_path / "cmp"
     assert main([ref, alt, "--analysis", "growth_comparison", "--out", str(out_dir)]) == 0
     text = capsys.readouterr().out

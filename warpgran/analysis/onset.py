@@ -230,15 +230,18 @@ _LABEL_IGNORED = ("run.device", "run.path", "run.fused", "run.fused_block", "run
 def choice_labels(configs: list[dict]) -> list[str]:
     """For runs of one experiment that differ in a few settings: each run's label, the keys whose
     values differ between the runs (``key=value``, comma-separated), ``reference`` for a run with
-    none of them away from the first run's value."""
+    none of them away from the first run's value. A key that some configs lack (a store written
+    before the key existed) is compared only between the runs that have it, against the first of
+    them: its absence is not a difference."""
     flats = [_flat(c) for c in configs]
     keys = sorted({k for f in flats for k in f})
     differing = [k for k in keys if not k.startswith(_LABEL_IGNORED)
-                 and len({repr(f.get(k)) for f in flats}) > 1]
+                 and len({repr(f[k]) for f in flats if k in f}) > 1]
+    base = {k: next(f[k] for f in flats if k in f) for k in differing}
     labels = []
     for f in flats:
         parts = [f"{k}={'null' if f.get(k) is None else f.get(k)}" for k in differing
-                 if repr(f.get(k)) != repr(flats[0].get(k))]
+                 if k in f and repr(f[k]) != repr(base[k])]
         labels.append(", ".join(parts) if parts else "reference")
     return labels
 
