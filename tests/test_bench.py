@@ -29,6 +29,17 @@ def test_bench_batch_scene(tmp_path):
     assert r["n_replicas"] == 3 and r["n_flowing"] == 60 and r["path"] == "fused:loop"
 
 
+def test_bench_replicas_of_a_scene(tmp_path):
+    """--replicas R: R copies of the scene (seeds 0 ... R - 1) in one batch; steps/s is each
+    replica's rate, particle-steps/s counts all of them."""
+    out = tmp_path / "r.json"
+    bench.main(["--scene", "long_slope", "--n", "40", "--replicas", "3", "--steps", "40", "--warmup", "10",
+                "--json", str(out)])
+    (r,) = json.loads(out.read_text())
+    assert r["n_replicas"] == 3 and r["n_flowing"] == 120 and r["grid_cluster"] == 0
+    assert abs(r["particle_steps_per_s"] - 120 * r["steps_per_s"]) < 1e-6 * r["particle_steps_per_s"]
+
+
 def test_bench_settles_and_compares_skins(tmp_path):
     """--settle runs simulated time before the warm-up; several --skin values run side by side."""
     out = tmp_path / "s.json"
@@ -44,7 +55,8 @@ def test_bench_refuses_bad_sizes(capsys):
     for args, msg in ((["--n", "-5"], "--n = -5 is invalid: allowed range is --n >= 1"),
                       (["--steps", "0"], "allowed --steps >= 1"),
                       (["--skin", "0"], "--skin = 0.0 is invalid: allowed range is --skin > 0"),
-                      (["--settle", "-1"], "--settle = -1.0 is invalid: allowed range is --settle >= 0")):
+                      (["--settle", "-1"], "--settle = -1.0 is invalid: allowed range is --settle >= 0"),
+                      (["--replicas", "0"], "--replicas = 0 is invalid: allowed range is --replicas >= 1")):
         with pytest.raises(SystemExit) as exc:
             bench.main(["--scene", "long_slope", *args])
         assert exc.value.code == 2 and msg in capsys.readouterr().err

@@ -79,6 +79,23 @@ def test_grid_equals_loop_on_the_long_slope(dev, blk):
     assert worst == 0.0 and counts, (worst, counts, s_.n_blocks, s_.grid_barrier)
 
 
+def test_grid_cluster_per_replica_equals_loop(dev):
+    """Four long replicas (1050 disks: 9 blocks of 128, too many for one cluster) each get a
+    cluster of 3 blocks of their own, the 200-disk ones an empty third block (the last one's
+    starts at n): bit for bit the loop kernel, and the clusters' barriers keep each replica's
+    lanes in step."""
+    sc = S.Scene.stack([S.slope(nn, 0.45, floor="bumpy", n_s=300, seed=s) for s, nn in enumerate((300, 250, 300, 200))])
+    runs = []
+    for fz in ("loop", "grid"):
+        s_ = Simulation(sc, MAT, integrator="gear3", dt=1e-4, device=dev, path="fused", fused=fz, skin=0.05, block=1000)
+        s_.run(20000)
+        runs.append(s_)
+    grid = runs[1]
+    assert grid.grid_barrier == "cluster" and grid.launcher.cluster == 3 and grid.n_blocks == 12
+    worst, counts = _same(*runs)
+    assert worst == 0.0 and counts, (worst, counts)
+
+
 # ----------------------------------------------------------------------------- lane kernel
 @pytest.mark.parametrize("blk", (None, 64))
 @pytest.mark.parametrize("integ", INTEGRATORS)

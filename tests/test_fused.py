@@ -361,6 +361,43 @@ def test_grid_kernel_one_long_system(table61, barrier, monkeypatch):
     _assert_same(ref, rest)
 
 
+def test_grid_block_starts_give_each_replica_its_own_cluster():
+    """One cluster of c blocks per replica: every block lies inside one replica, a replica's c
+    blocks cover it in order, the blocks past a small replica's end are empty (and the last
+    replica's empty blocks start at n, which the kernel clamps to a valid index)."""
+    from warpgran.engine.paths import grid_block_starts
+
+    rep_start = np.array([0, 100, 161, 261, 291])
+    st = grid_block_starts(rep_start, 32, 4)
+    assert len(st) == 4 * 4 + 1 and st[-1] == 291
+    assert np.all(np.diff(st) >= 0) and np.all(np.diff(st) <= 32)
+    for r in range(4):
+        own = st[4 * r: 4 * r + 5]
+        assert own[0] == rep_start[r] and own[-1] == rep_start[r + 1]
+    assert list(st[12:]) == [261, 291, 291, 291, 291]  # 30 disks: one block, three empty
+    flat = grid_block_starts(rep_start, 32)
+    assert list(flat) == list(range(0, 291, 32)) + [291]
+    with pytest.raises(ValueError, match="100 disks does not fit 3 blocks of 32"):
+        grid_block_starts(rep_start, 32, 3)
+
+
+@pytest.mark.parametrize("integrator", ["gear3", "verlet"])
+def test_grid_kernel_with_a_cluster_per_replica_equals_loop_kernel(table61, integrator, monkeypatch):
+    """A batch too large for one cluster of blocks of 32 (291 disks: 10 blocks) whose replicas
+    each fit 4: the grid kernel gives every replica 4 blocks of its own (16 in all, five of them
+    empty) and equals the loop kernel bit for bit. On the CPU the cluster barrier is a no-op and
+    the layout is exercised by pretending sm_90 (the barrier itself: tests/test_cuda.py)."""
+    from warpgran.engine.paths import GridPath
+
+    monkeypatch.setattr(GridPath, "_cluster_capable", lambda self: True)
+    sc = S.Scene.stack([S.slope(nn, 0.45, floor="bumpy", n_s=100, seed=s) for s, nn in enumerate((100, 61, 100, 30))])
+    loop = _run(sc, table61, 4000, path="fused", fused="loop", integrator=integrator, skin=0.05)
+    grid = _run(sc, table61, 4000, path="fused", fused="grid", fused_block=32, integrator=integrator, skin=0.05)
+    assert grid.grid_barrier == "cluster" and grid.launcher.cluster == 4 and grid.n_blocks == 16
+    assert loop.n_builds > 1  # (rebuilds within the run, not only the first)
+    _assert_same(loop, grid)
+
+
 def test_restoring_a_graph_checkpoint_clears_pending_rebuild_requests(table61):
     """A graph-path checkpoint carries no per-replica rebuild requests: restoring it into a
     fused simulation that ran ahead must leave none pending (a stale step number would come due

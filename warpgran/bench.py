@@ -47,8 +47,13 @@ from .devices import describe
 SCENES = ("long_slope", "collisional", "phase_batch", "dense_pack")
 
 
-def build_scene(name: str, seed: int = 0, n: int | None = None):
+def build_scene(name: str, seed: int = 0, n: int | None = None, replicas: int = 1):
+    """The bench's scene ``name``; ``replicas`` > 1: that many copies (seeds seed, seed + 1, ...)
+    in one batch (phase_batch is a batch already: its ``n`` counts replicas)."""
     from . import scene as S
+
+    if replicas > 1 and name != "phase_batch":
+        return S.Scene.stack([build_scene(name, seed=seed + r, n=n) for r in range(replicas)])
 
     if name == "long_slope":  # (n: the same slope with n disks on L = 1.002 n, for scaling)
         n_disks = n or 1000
@@ -78,7 +83,7 @@ def peak_memory_mb(device) -> float:
 
 def run_warpgran(name, device, precision, integrator, steps, warmup, n=None, seed=0, path="auto",
                  block=100, mu=None, tangential=None, fused="auto", fused_block=None, settle=0.0, skin=0.3,
-                 workers=1) -> dict:
+                 workers=1, replicas=1) -> dict:
     import warp as wp
 
     from .engine import Simulation
@@ -87,7 +92,7 @@ def run_warpgran(name, device, precision, integrator, steps, warmup, n=None, see
     mat = TABLE_6_1
     if mu is not None:  # the same springs with another friction coefficient (mu = 0: frictionless)
         mat = from_springs(TABLE_6_1.k_n, TABLE_6_1.eta_n, TABLE_6_1.k_t, TABLE_6_1.eta_t, mu)
-    sc = build_scene(name, seed=seed, n=n)
+    sc = build_scene(name, seed=seed, n=n, replicas=replicas)
     t0 = time.perf_counter()
     # speed only: float32 on long boxes is allowed here although its positions cannot resolve a
     # step there (the engine refuses it for real runs, see docs/performance.md)
@@ -133,6 +138,8 @@ def run_warpgran(name, device, precision, integrator, steps, warmup, n=None, see
         "path": sim.path + (f":{sim.fused_kernel}" if sim.fused_kernel else ""),
         "fused_block": getattr(sim, "fused_block", None) if sim.fused_kernel in ("lane", "grid") else None,
         "grid_barrier": sim.grid_barrier,
+        # blocks of each replica's own thread-block cluster (0: one layout over the launch)
+        "grid_cluster": int(getattr(getattr(sim, "launcher", None), "cluster", 0) or 0),
         "tangential": sim.tangential,
         "mu": float(mat.mu),
         "block": sim.block,
@@ -261,6 +268,9 @@ def main(argv=None) -> int:
                         "Both: what the no-tangential/no-spin specialisation saves, side by side")
     p.add_argument("--n", type=int, default=None,
                    help="disks (dense_pack, long_slope: the same slope on L = 1.002 n) or replicas (phase_batch)")
+    p.add_argument("--replicas", type=int, default=1,
+                   help="copies of the scene in one batch (long_slope, collisional, dense_pack; seeds 0, 1, ...): "
+                        "steps/s is then each replica's rate")
     p.add_argument("--json", default=None, help="write the records to this file")
     p.add_argument("--lammps", action="store_true", help="also run long_slope/collisional in LAMMPS")
     p.add_argument("--lammps-np", type=int, nargs="+", default=[1, 2])
@@ -276,6 +286,8 @@ def main(argv=None) -> int:
         p.error(f"--skin = {min(a.skin)} is invalid: allowed range is --skin > 0")
     if min(a.workers) < 1:
         p.error(f"--workers = {min(a.workers)} is invalid: allowed range is --workers >= 1")
+    if a.replicas < 1:
+        p.error(f"--replicas = {a.replicas} is invalid: allowed range is --replicas >= 1")
     if a.settle < 0:
         p.error(f"--settle = {a.settle} is invalid: allowed range is --settle >= 0")
     if a.steps < 1 or a.warmup < 0:
@@ -290,7 +302,7 @@ def main(argv=None) -> int:
         for path, tang, fz, fb, skin, nw in combos:
             r = run_warpgran(name, a.device, a.precision, a.integrator, a.steps, a.warmup, n=a.n, path=path,
                              block=a.block, mu=a.mu, tangential=None if tang == "auto" else True, fused=fz,
-                             fused_block=fb, settle=a.settle, skin=skin, workers=nw)
+                             fused_block=fb, settle=a.settle, skin=skin, workers=nw, replicas=a.replicas)
             if nw > 1 or len(a.workers) > 1:
                 one = next((q for q in rows if q["scene"] == name and q.get("workers") == 1), None)
                 # by CPU time: the speed-up were every process on a core of its own (load-independent)
@@ -302,6 +314,8 @@ def main(argv=None) -> int:
             rows.append(r)
             blk = f", block {r['fused_block']}" if r.get("fused_block") else ""
             blk += f", {r['grid_barrier']} barrier" if r.get("grid_barrier") else ""
+            blk += f" per replica ({r['grid_cluster']} blocks each)" if r.get("grid_cluster") else ""
+            blk += f", {r['n_replicas']} replicas" if a.replicas > 1 else ""
             blk += f", skin {skin:g}" if len(a.skin) > 1 else ""
             print(f"# {name}{f' (from t = {a.settle:g})' if a.settle else ''}: {r['particle_steps_per_s']:.3g} particle-steps/s, {r['steps_per_s']:.3g} steps/s on "
                   f"{r['device']} ({r['path']} path{blk}, {r['rebuilds_per_1000_steps']:.3g} rebuilds per 1000 steps)",

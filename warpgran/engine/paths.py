@@ -14,7 +14,8 @@ LanePath      one thread per disk, its state in registers for the whole block of
               barrier per step; whole replicas packed into thread blocks
               (:mod:`warpgran.kernels.lanes`); CUDA (on the CPU one step per launch, for tests)
 GridPath      the lane kernel with one barrier over every thread block of the launch, so one
-              large system spans several SMs; CUDA, at most one block per SM
+              large system spans several SMs; CUDA, at most one block per SM; on sm_90+ one
+              thread-block cluster per replica for a batch of large replicas
 ============  ==================================================================================
 
 The Simulation owns the model, state, contact and list arrays; a path owns only what it needs
@@ -84,11 +85,22 @@ class PathPolicy:
     #: (docs/performance.md#grid-barrier). Launches of more blocks (N > 1024 at
     #: GRID_BLOCK) keep GRID_BARRIER
     GRID_CLUSTER = True
+    #: True (with GRID_CLUSTER, sm_90+): a batch too large for one cluster whose replicas each
+    #: fit GRID_CLUSTER_MAX blocks runs one thread-block cluster per replica (GridPath), each
+    #: replica behind its own hardware barrier; False: one barrier over the whole launch
+    GRID_CLUSTER_PER_REPLICA = True
 
 
 def _sm_count(device) -> int:
     """Streaming multiprocessors of a CUDA device (0 on the CPU)."""
     return int(getattr(device, "sm_count", 0) or 0) if device.is_cuda else 0
+
+
+def _cluster_capable(sim) -> bool:
+    """The grid kernel may use the hardware cluster barrier: sm_90+ (the arch Warp compiles for
+    too: a PTX target below sm_90 has no clusters) and GRID_CLUSTER on."""
+    dev = sim.device
+    return bool(sim.GRID_CLUSTER and dev.is_cuda and min(dev.arch, dev.get_cuda_compile_arch() or 0) >= 90)
 
 
 def choose_path(sim, path: str = "auto", fused: str = "auto", fused_block: int | None = None) -> LaunchPath:
@@ -97,7 +109,8 @@ def choose_path(sim, path: str = "auto", fused: str = "auto", fused_block: int |
     ``path="auto"``: the fused path if every replica has at most ``FUSED_MAX_N`` disks on this
     device (any on the CPU, 512 on CUDA) and the replicas' disks are contiguous; else, on CUDA,
     the grid kernel if the whole system has at most ``GRID_MAX_N`` disks and every block of it
-    an SM of its own; else the graph path. ``path="fused"`` with ``fused="auto"``: the loop
+    an SM of its own, or if each replica fits a thread-block cluster of its own (sm_90+); else
+    the graph path. ``path="fused"`` with ``fused="auto"``: the loop
     kernel, or on CUDA the grid kernel for a replica above ``FUSED_MAX_N`` (e.g. a resumed run).
     ``fused`` names the fused kernel ("loop", "lane", "grid"); ``fused_block`` its threads per
     block (lane and grid kernels). Bad values stop with a :class:`ParameterError` naming them.
@@ -109,9 +122,12 @@ def choose_path(sim, path: str = "auto", fused: str = "auto", fused_block: int |
     contiguous = bool(np.all(np.diff(sim.scene.replica) >= 0))
     n_max = int(sim.scene.counts().max())
     kind = "cuda" if sim.device.is_cuda else "cpu"
-    # the grid kernel fits when every block (at most LANE_MAX_BLOCK lanes) has an SM of its own
+    # the grid kernel fits when every block (at most LANE_MAX_BLOCK lanes) has an SM of its own,
+    # or when each replica fits a thread-block cluster of its own (GridPath)
+    per_replica = (sim.scene.n_replicas > 1 and sim.GRID_CLUSTER_PER_REPLICA and _cluster_capable(sim)
+                   and n_max <= K.GRID_CLUSTER_MAX * sim.LANE_MAX_BLOCK)
     grid_fits = (kind == "cuda" and contiguous
-                 and sim.n <= min(sim.GRID_MAX_N, sim.LANE_MAX_BLOCK * _sm_count(sim.device)))
+                 and (per_replica or sim.n <= min(sim.GRID_MAX_N, sim.LANE_MAX_BLOCK * _sm_count(sim.device))))
     if path == "auto":
         path = "fused" if contiguous and n_max <= sim.FUSED_MAX_N[kind] else "graph"
         if path == "graph" and fused == "auto" and grid_fits:
@@ -373,46 +389,93 @@ class LanePath(FusedPath):
                   block_dim=self.fused_block, device=sim.device)
 
 
+def grid_block_starts(rep_start: np.ndarray, block: int, cluster: int = 0) -> np.ndarray:
+    """The grid kernel's thread-block layout: each block's first disk, then the end (block b runs
+    disks ``starts[b] ... starts[b + 1] - 1``, one per lane; lanes past the end idle).
+
+    ``cluster = 0``: consecutive disks, whatever their replica (one barrier over the launch).
+    ``cluster = c``: every replica gets ``c`` blocks of its own (the last of them partly or
+    wholly idle), so that a thread-block cluster of ``c`` blocks holds exactly one replica and
+    its hardware barrier waits for that replica alone. Needs every replica to fit ``c * block``.
+    """
+    rep_start = np.asarray(rep_start, dtype=np.int64)
+    n = int(rep_start[-1])
+    if cluster == 0:
+        starts = np.minimum(np.arange(-(-n // block) + 1) * block, n)
+    else:
+        counts = np.diff(rep_start)
+        if counts.max() > cluster * block:
+            raise ValueError(f"a replica of {counts.max()} disks does not fit {cluster} blocks of {block}")
+        own = rep_start[:-1, None] + block * np.arange(cluster)[None, :]
+        starts = np.append(np.minimum(own, rep_start[1:, None]).ravel(), n)
+    return starts.astype(np.int32)
+
+
 class GridPath(LanePath):
     """The grid kernel: the lane kernel over blocks of ``fused_block`` consecutive disks,
     whatever their replica, with one barrier over all blocks per step (at most one block per SM,
-    so that all are resident at once)."""
+    so that all are resident at once).
+
+    On sm_90+ a launch of at most ``kernels.GRID_CLUSTER_MAX`` blocks is one thread-block
+    cluster and its barrier the cluster's hardware barrier. A batch too large for one cluster
+    whose replicas each fit one (at most GRID_CLUSTER_MAX blocks) gets one cluster per replica
+    (:func:`grid_block_starts`): each replica then waits at its own barrier only, the clusters
+    run independently and need not all be resident at once."""
 
     fused_kernel = "grid"
+    #: blocks of each replica's own cluster (0: one layout of consecutive disks)
+    cluster = 0
+
+    def _cluster_capable(self) -> bool:
+        return _cluster_capable(self.sim)
 
     def _layout(self, fused_block: int | None) -> None:
         sim = self.sim
         sms = _sm_count(sim.device)
+        n_rep = sim.scene.n_replicas
+        CMAX = K.GRID_CLUSTER_MAX
+        per_replica = (n_rep > 1 and sim.GRID_CLUSTER_PER_REPLICA and self._cluster_capable()
+                       and self.n_max <= CMAX * sim.LANE_MAX_BLOCK)
         if fused_block is None:  # GRID_BLOCK, or the smallest that needs at most one block per SM
             fused_block = max(sim.GRID_BLOCK, 32 * math.ceil(sim.n / (32 * max(sms, 1)))) if sms else sim.GRID_BLOCK
+            if per_replica and -(-sim.n // fused_block) > CMAX:
+                # (one cluster per replica: the smallest block that fits a replica into one)
+                fused_block = max(sim.GRID_BLOCK, 32 * math.ceil(self.n_max / (32 * CMAX)))
         if not (fused_block % 32 == 0 and 32 <= fused_block <= sim.LANE_MAX_BLOCK):
             raise ParameterError(
                 f"fused_block = {fused_block} is invalid: allowed a multiple of 32 from 32 to {sim.LANE_MAX_BLOCK}"
             )
-        n_blk = -(-sim.n // int(fused_block))
-        # the barrier waits for every block: all must be resident at once (one per SM)
-        sms = sms or n_blk  # (on the CPU a launch is serial: one step per launch, no barrier)
-        if n_blk > sms:
-            raise ParameterError(
-                f"fused_block = {fused_block} is invalid for {sim.n} disks: the grid kernel needs "
-                f"{n_blk} blocks, allowed at most one per SM ({sms} on {sim.device}); allowed "
-                f"fused_block >= {32 * math.ceil(sim.n / (32 * max(sms, 1)))}"
-            )
-        starts = np.minimum(np.arange(n_blk + 1) * int(fused_block), sim.n)
-        self.blk_start = sim._arr(starts.astype(np.int32), wp.int32)
-        self.n_blocks, self.fused_block = n_blk, int(fused_block)
+        block = int(fused_block)
+        n_blk = -(-sim.n // block)
+        cl = -(-self.n_max // block)
+        rep_start = np.concatenate([[0], np.cumsum(sim.scene.counts())])
+        if per_replica and n_blk > CMAX and cl <= CMAX:
+            # a batch too large for one cluster, each replica within one: a cluster per replica
+            self.cluster = cl
+            starts = grid_block_starts(rep_start, block, cl)
+        else:
+            # the barrier waits for every block: all must be resident at once (one per SM)
+            sms = sms or n_blk  # (on the CPU a launch is serial: one step per launch, no barrier)
+            if n_blk > sms:
+                raise ParameterError(
+                    f"fused_block = {fused_block} is invalid for {sim.n} disks: the grid kernel needs "
+                    f"{n_blk} blocks, allowed at most one per SM ({sms} on {sim.device}); allowed "
+                    f"fused_block >= {32 * math.ceil(sim.n / (32 * max(sms, 1)))}"
+                )
+            starts = grid_block_starts(rep_start, block)
+        self.blk_start = sim._arr(starts, wp.int32)
+        self.n_blocks, self.fused_block = len(starts) - 1, block
 
     def _barrier(self) -> tuple[str, int]:
         barrier, cluster = super()._barrier()
-        dev = self.sim.device
-        if (self.sim.GRID_CLUSTER and dev.is_cuda and min(dev.arch, dev.get_cuda_compile_arch() or 0) >= 90
-                and self.n_blocks <= K.GRID_CLUSTER_MAX):
-            # (the arch Warp compiles for, too: a PTX target below sm_90 has no clusters)
+        if self.cluster:
+            barrier, cluster = "cluster", self.cluster
+        elif self._cluster_capable() and self.n_blocks <= K.GRID_CLUSTER_MAX:
             # the launch fits one thread-block cluster: its hardware barrier is the grid's
             barrier, cluster = "cluster", self.n_blocks
         self.grid_barrier = barrier
         return barrier, cluster
 
 
-__all__ = ["PathPolicy", "choose_path", "LaunchPath", "GraphPath", "FusedPath", "FusedLoopPath", "LanePath",
+__all__ = ["PathPolicy", "choose_path", "grid_block_starts", "LaunchPath", "GraphPath", "FusedPath", "FusedLoopPath", "LanePath",
            "GridPath"]

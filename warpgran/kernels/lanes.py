@@ -12,7 +12,10 @@ does the first predictor / half kick of a launch and publishes it, so the steps 
 from a complete buffer.
 
 The grid kernel is the same kernel with its barrier over every block of the launch
-(:mod:`.barriers`), so that one large system spans several SMs.
+(:mod:`.barriers`), so that one large system spans several SMs. Launched as thread-block
+clusters (sm_90+), its barrier is the cluster's: one cluster for a launch of at most 8 blocks,
+or one cluster per replica for a batch of large replicas (``engine.paths.grid_block_starts``),
+each replica then behind a barrier of its own.
 
 On the CPU (serial launch) the steps kernel is exact only one step per launch: the engine
 uses it there for tests only (``Simulation(fused="lane")`` launches it step by step).
@@ -251,7 +254,7 @@ def lane_steps_kernel(s: Spec, F: types.SimpleNamespace, ls: types.SimpleNamespa
             rep = replica[i]
             run = active[rep]
         else:
-            i = blk_start[blk]  # an idle lane: valid index, never used for work
+            i = wp.min(blk_start[blk], n - 1)  # an idle lane: valid index, never used for work
         lo = rep_start[rep]
         hi = rep_start[rep + 1]
         step0 = step[0]
