@@ -48,7 +48,7 @@ scales:
     run: {t_end: 600.0, replicas: 9}
     perturb: {t: 300.0, amplitude: [0.0, 0.4, 0.8]}
   thesis:
-    # on an H100 add run.path=fused run.fused=grid: 30 x 500 disks ran at 3.05e4 steps/s, 638 s
-    # (docs/performance.md); the automatic choice for replicas of <= 512 disks is
-    # the loop kernel, not measured at this size
+    # 30 x 500 disks on an H200: the loop kernel (the automatic choice for replicas of <= 512
+    # disks) 9.05e4 steps/s, run.path=fused run.fused=grid (a cluster per replica) 9.94e4
+    # (docs/performance.md#h200-whole-runs)
     run: {device: cuda, replicas: 30}
