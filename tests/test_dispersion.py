@@ -182,11 +182,36 @@ def test_the_clustering_analysis_reports_the_linear_stage_of_a_batch():
     out = _linear_stage(t, dens, x, L)
     assert out["linear_growth_rate"] == pytest.approx(sigma, rel=1e-6)
     assert out["linear_wave_speed"] == pytest.approx(c, rel=1e-6)
-    assert out["linear_window"][0] == pytest.approx(200.0, abs=0.2)  # a tenth of this run (t = 0 ... 1999)
+    assert out["linear_window"][0] == pytest.approx(300.0, abs=0.2)  # this run (t = 0 ... 1999) is longer than 600
     # the window ends where the mean power passes 0.04 (rms A = 0.2): A = 0.005 e^{sigma t}
     assert out["linear_window"][1] == pytest.approx(np.log(0.2 / 0.005) / sigma, abs=1.5)
     assert out["linear_replicas"] == 5
     assert _linear_stage(t, dens[:, :3], x, L) == {}
+
+
+def test_the_linear_stage_of_a_short_batch_starts_after_the_start_up_transient():
+    """A batch to t = 800 whose k = 1 mode first decays from the start-up state (A = 0.08
+    e^{-t/50}, gone by t = 300) and then grows as A = 0.01 e^{sigma t}: the clustering analysis'
+    window starts at t = 300 (dispersion.linear_window_start, as growth_comparison's does) and
+    recovers sigma within 2%. A window from a tenth of the run (t = 80) would take in the decay
+    and read sigma ~11% low."""
+    from warpgran.analysis.chapter6 import _linear_stage
+    from warpgran.analysis.dispersion import linear_window_start
+
+    rng = np.random.default_rng(3)
+    t = np.arange(0.0, 801.0)
+    L, sigma, c = 1002.0, 4e-3, 2.7
+    x = (np.arange(100) + 0.5) * L / 100
+    amp = 0.01 * np.exp(sigma * t) + 0.08 * np.exp(-t / 50.0)
+    dens = np.stack([1.0 + 2 * amp[:, None] * np.cos(2 * np.pi * (x[None, :] - c * t[:, None]) / L
+                                                       + 2 * np.pi * rng.random()) for _ in range(8)], axis=1)
+    out = _linear_stage(t, dens, x, L)
+    assert out["linear_window"][0] == 300.0
+    assert out["linear_growth_rate"] == pytest.approx(sigma, rel=0.02)
+    # the window ends where the mean power passes 0.04: 0.01 e^{sigma t} = 0.2 at t = 749
+    assert out["linear_window"][1] == pytest.approx(np.log(20.0) / sigma, abs=1.5)
+    # the rule itself: t0 unless the run is no longer than 2 t0, then a tenth of the run
+    assert [linear_window_start(e, 300.0) for e in (800.0, 601.0, 600.0, 400.0)] == [300.0, 300.0, 60.0, 40.0]
 
 
 def test_the_analysis_names_a_bad_argument_and_its_range(capsys, tmp_path):

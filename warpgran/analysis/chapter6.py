@@ -449,7 +449,8 @@ def _kinematics(ds, t, a_all, onsets, run_dir, plt) -> dict:
 
 
 #: the linear stage's growth rate needs a batch of at least this many replicas; its window
-#: starts at LINEAR_T0 (after the start-up transient, or at a tenth of a shorter run) and ends
+#: starts at LINEAR_T0, after the start-up transient (or at a tenth of a run no longer than
+#: 2 LINEAR_T0: dispersion.linear_window_start, the rule growth_comparison uses too) and ends
 #: where the replicas' mean power of the strongest mode passes LINEAR_P_MAX (rms A = 0.2)
 LINEAR_MIN_REPLICAS = 4
 LINEAR_T0 = 300.0
@@ -461,12 +462,13 @@ def _linear_stage(t, dens, xbin, L) -> dict:
     (warpgran.analysis.dispersion, docs/results.md): the growth rate of the k = 1 mode's
     ensemble-mean power and its phase speed (median over replicas) while the modulation is
     small. Empty for fewer than LINEAR_MIN_REPLICAS replicas or a window of fewer than 5 rows."""
-    from .dispersion import linear_stage
+    from .dispersion import linear_stage, linear_window_start
 
     if dens.shape[1] < LINEAR_MIN_REPLICAS or dens.shape[-1] < 3:
         return {}
     try:
-        rows = linear_stage(t, dens, xbin, L, modes=(1,), t0=min(LINEAR_T0, 0.1 * float(t[-1])), p_max=LINEAR_P_MAX)
+        rows = linear_stage(t, dens, xbin, L, modes=(1,), t0=linear_window_start(t[-1], LINEAR_T0),
+                            p_max=LINEAR_P_MAX)
     except ValueError:
         return {}
     if not rows:

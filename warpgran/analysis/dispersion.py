@@ -139,6 +139,16 @@ def fit_payne_whitham(k, sigma, sigma_err, speed, speed_err, u0: float, c_kin: f
             "whitham_unstable": bool(abs(c_kin) > c0)}
 
 
+def linear_window_start(t_end: float, t0: float = 300.0) -> float:
+    """Where the linear stage's window starts in a run that ends at ``t_end``: at ``t0``, after
+    the start-up transient (the flow settling from its initial state lasts to t ~ 100-300 at
+    L = 1002), unless the run is no longer than 2 t0 and so too short to leave a window after
+    it: then at a tenth of its length. The one rule of the clustering analysis
+    (``linear_growth_rate``) and of ``growth_comparison``."""
+    t_end, t0 = float(t_end), float(t0)
+    return t0 if t_end > 2.0 * t0 else 0.1 * t_end
+
+
 def linear_stage(time, density, xbin, L: float, modes=(1,), t0: float = 300.0, p_max: float = 0.04,
                  t1_max: float | None = None, noise: float = 0.0) -> list[dict]:
     """Growth rate and phase speed of each mode m in ``modes`` over a batch's linear stage.

@@ -262,7 +262,7 @@ def growth_comparison(run_dirs, params, out_dir) -> dict:
     ``t0`` <= t < the end. Labels name the config keys in which a run differs from the first.
     Figure growth.png: <P_1>(t) of every run on a log axis with its fitted exponential, and the
     replicas' mean A(t). Metrics: ``runs`` (a row each)."""
-    from .dispersion import linear_stage, mode_power
+    from .dispersion import linear_stage, linear_window_start, mode_power
 
     p = check_params("growth_comparison", params, {"t0": 300.0, "p_max": 0.04})
     require(isinstance(p["t0"], (int, float)) and p["t0"] >= 0, "t0", p["t0"], "a number >= 0")
@@ -277,7 +277,7 @@ def growth_comparison(run_dirs, params, out_dir) -> dict:
         L = float(g.attrs["L"])
         # (t0 as given: the start-up transient lasts to t ~ 100-300 at L = 1002; only a run too
         # short to reach it starts its window at a tenth of its length)
-        t0 = float(p["t0"]) if float(t[-1]) > 2.0 * float(p["t0"]) else 0.1 * float(t[-1])
+        t0 = linear_window_start(t[-1], p["t0"])
         try:
             lin = linear_stage(t, dens, np.asarray(g["xbin"], float), L, modes=(1,), t0=t0, p_max=float(p["p_max"]))
         except ValueError:
