@@ -426,9 +426,49 @@ def check_value(key: str, v, ref: Ref, shown=None) -> None:
         raise _bad(key, shown, ref)
 
 
+def analysis_params() -> dict:
+    """The experiment.params an analysis reads that the schema checks before anything runs:
+    {analysis name: {param: Ref}}. (The analysis checks them again when it is run on a store
+    with ``--param``.)"""
+    from .analysis.profiles import LAYER_CONVENTIONS
+
+    return {
+        "micropolar_profile": {  # warpgran.analysis.chapter5
+            "layers": Ref("-", " or ".join(map(repr, LAYER_CONVENTIONS)),
+                          "the layer convention of the profiles' fit (layers centred on integer heights or with "
+                          "edges there)", type="str", choices=LAYER_CONVENTIONS),
+            "n_windows": Ref("-", "an integer >= 1 (1: no sub-windows)",
+                             "disjoint sub-windows of the averaging window, each fitted on its own", type="int", lo=1),
+        },
+    }
+
+
+def check_analysis_params(cfg) -> None:
+    """experiment.params of the selected experiment.analysis against :func:`analysis_params`
+    (ParameterError naming ``experiment.params.KEY`` and the allowed values); a key that is
+    absent takes the analysis' default."""
+    exp = cfg.get("experiment")
+    if exp is None or not hasattr(exp, "keys"):
+        return
+    refs = analysis_params().get(exp.get("analysis", "generic"))
+    params = exp.get("params")
+    if not refs or params is None or not hasattr(params, "keys"):
+        return
+    for name, ref in refs.items():
+        if name not in params:
+            continue
+        key = f"experiment.params.{name}"
+        try:
+            v = params[name]
+        except Exception as exc:  # noqa: BLE001 - an interpolation that does not resolve
+            raise ParameterError(f"{key} is invalid: {exc}") from None
+        check_value(key, v, ref)
+
+
 def check_schema(cfg) -> None:
     """Every key of the schema against its :class:`Ref` (type, finiteness, range, choices, list
-    length), before anything is built or written; a key the schema does not have stops too."""
+    length), and the analysis' parameters (:func:`check_analysis_params`), before anything is
+    built or written; a key the schema does not have stops too."""
     check_known_keys(cfg)
     for key, ref in references():
         sec, _, name = key.rpartition(".")
@@ -442,6 +482,7 @@ def check_schema(cfg) -> None:
         check_value(key, v, ref)
     if int(cfg.run.fused_block or 32) % 32:
         raise _bad("run.fused_block", cfg.run.fused_block, dict(references())["run.fused_block"])
+    check_analysis_params(cfg)
 
 
 def reference_markdown() -> str:
