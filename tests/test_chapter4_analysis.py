@@ -249,5 +249,31 @@ def test_loglog_slope():
     f = C.loglog_slope(k, mat_tau)
     assert f.slope == pytest.approx(-0.5, abs=1e-12)
     assert math.isnan(C.loglog_slope([1, 2], [1, 2]).slope_err)
+    two = C.loglog_slope([2.0, 8.0], [3.0, 12.0])  # the line through two points: y = 1.5 x
+    assert two.slope == pytest.approx(1.0, abs=1e-14) and two.intercept == pytest.approx(math.log(1.5), abs=1e-14)
+    assert math.isnan(two.intercept_err)
     with pytest.raises(ValueError):
         C.loglog_slope([1, -2], [1, 2])
+    with pytest.raises(ValueError, match="single value"):
+        C.loglog_slope([1.0, 2.0, 3.0], [4.0, 4.0, 4.0])
+    with pytest.raises(ValueError, match=">= 2 points"):
+        C.loglog_slope([1.0], [2.0])
+
+
+def test_loglog_slope_is_the_sweeps_power_law_fit():
+    """One implementation: loglog_slope is powerlaw.power_law_fit without errors (ln C its
+    prefactor's log), and both are the ordinary least-squares line on log-log to round-off."""
+    from scipy.stats import linregress
+
+    from warpgran.analysis.powerlaw import power_law_fit
+
+    rng = np.random.default_rng(5)
+    k = np.geomspace(1e3, 1e8, 9)
+    y = 0.7 * k ** 0.4 * np.exp(0.1 * rng.normal(size=k.size))
+    f, p = C.loglog_slope(k, y), power_law_fit(k, y)
+    assert (f.slope, f.slope_err) == (p.b, p.b_err)
+    assert f.intercept == pytest.approx(math.log(p.a), rel=1e-15)
+    r = linregress(np.log(k), np.log(y))
+    assert f.slope == pytest.approx(r.slope, rel=1e-12) and f.slope_err == pytest.approx(r.stderr, rel=1e-12)
+    assert f.intercept == pytest.approx(r.intercept, rel=1e-12)
+    assert f.intercept_err == pytest.approx(r.intercept_stderr, rel=1e-12)

@@ -86,6 +86,31 @@ def test_fewer_than_three_points_or_one_parameter_value_are_skipped():
         power_law_fit([1.0, 2.0, 3.0], [1.0, 2.0])
 
 
+def test_two_points_give_the_line_through_them_where_admitted():
+    """``min_points=2`` (chapter 4's loglog_slope): the exponent and prefactor of the line
+    through both points, with nan errors (no degree of freedom); fewer than 2 is no line."""
+    f = power_law_fit([2.0, 8.0], [3.0, 12.0], min_points=2)
+    assert f.ok and f.n == 2 and f.b == pytest.approx(1.0, abs=1e-14) and f.a == pytest.approx(1.5, rel=1e-14)
+    assert math.isnan(f.b_err) and math.isnan(f.a_err) and math.isnan(f.chi2_red)
+    assert "1 points (a fit needs >= 2)" in power_law_fit([2.0], [3.0], min_points=2).skipped
+    with pytest.raises(ValueError, match="min_points = 1"):
+        power_law_fit([1.0, 2.0, 3.0], [1.0, 2.0, 3.0], min_points=1)
+
+
+def test_the_unweighted_fit_is_ordinary_least_squares_on_log_log():
+    """Without errors the exponent, ln a and their standard errors are the ordinary least-squares
+    line of ln y against ln x (scipy.stats.linregress) to round-off."""
+    from scipy.stats import linregress
+
+    rng = np.random.default_rng(11)
+    y = 2.0 * K_N ** 0.4 * np.exp(0.1 * rng.standard_normal(K_N.size))
+    f = power_law_fit(K_N, y)
+    r = linregress(np.log(K_N), np.log(y))
+    assert f.b == pytest.approx(r.slope, rel=1e-12) and f.b_err == pytest.approx(r.stderr, rel=1e-12)
+    assert math.log(f.a) == pytest.approx(r.intercept, rel=1e-12)
+    assert f.a_err / f.a == pytest.approx(r.intercept_stderr, rel=1e-12)
+
+
 def _kn_sweep(d):
     """A fake frictional-flow k_n sweep: N_c = 3 k_n^0.4 exactly (with errors), t_c = 50 k_n^-0.3
     with noise, multi_c negative at one point, a regime label, a failed job, the event-driven

@@ -3,7 +3,8 @@
 
 Used by a sweep's summary (:mod:`warpgran.sweep`: fits.csv, the dashed lines of summary.png)
 for every metric against the swept parameter, e.g. the frictional flow's N_c ~ k_n^0.4
-(thesis figure 4.10 b) or the collisional flow's t_c ~ k_n^-1/2 (figure 4.5 c, eq. 4.2).
+(thesis figure 4.10 b) or the collisional flow's t_c ~ k_n^-1/2 (figure 4.5 c, eq. 4.2), and
+unweighted by chapter 4's ``loglog_slope``.
 
 Weights: a point with error s_y has the error s_y / y on ln y. Where every point has a finite
 positive error the fit is weighted by them and the exponent's error is the one those errors
@@ -61,19 +62,28 @@ def _line(lnx, lna, b):
     return lna + b * lnx
 
 
-def power_law_fit(x, y, yerr=None) -> PowerFit:
+def _line_jac(lnx, lna, b):
+    """d _line / d (lna, b), exact: a finite-difference Jacobian (curve_fit's default) leaves
+    the fitted line and its errors ~1e-8 (relative) off the least-squares solution."""
+    return np.stack([np.ones_like(lnx), lnx], axis=1)
+
+
+def power_law_fit(x, y, yerr=None, min_points: int = MIN_POINTS) -> PowerFit:
     """Fit y = a x^b to the points (x, y) (errors ``yerr`` on y, optional: None or non-finite
     entries mean unknown). Returns a :class:`PowerFit`; no fit (``skipped`` says why) for fewer
-    than :data:`MIN_POINTS` points, a value of x or y that is not a finite positive number, or a
-    single value of x or of y."""
+    than ``min_points`` points (default :data:`MIN_POINTS`), a value of x or y that is not a
+    finite positive number, or a single value of x or of y. ``min_points=2`` admits the line
+    through two points, whose errors (and chi2_red) are nan."""
     from scipy.optimize import OptimizeWarning, curve_fit
 
     x = np.asarray(x, float).ravel()
     y = np.asarray(y, float).ravel()
     if x.size != y.size:
         raise ValueError(f"x and y differ in length ({x.size} and {y.size})")
-    if x.size < MIN_POINTS:
-        return PowerFit(n=int(x.size), skipped=f"{x.size} points (a fit needs >= {MIN_POINTS})")
+    if min_points < 2:
+        raise ValueError(f"min_points = {min_points}: allowed >= 2 (a line needs two points)")
+    if x.size < min_points:
+        return PowerFit(n=int(x.size), skipped=f"{x.size} points (a fit needs >= {min_points})")
     for name, v in (("the parameter", x), ("the metric", y)):
         if not np.all(np.isfinite(v)):
             return PowerFit(n=int(x.size), skipped=f"{name} has values that are not finite numbers")
@@ -94,12 +104,13 @@ def power_law_fit(x, y, yerr=None) -> PowerFit:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", OptimizeWarning)  # a singular covariance is said below
         # the errors as given (unit errors unweighted); the residuals scale the covariance below
-        popt, pcov = curve_fit(_line, lnx, lny, sigma=sigma, absolute_sigma=True, method="trf",
+        popt, pcov = curve_fit(_line, lnx, lny, sigma=sigma, absolute_sigma=True, method="trf", jac=_line_jac,
                                xtol=1e-15, ftol=1e-15, gtol=1e-15)
     if not np.all(np.isfinite(pcov)):
         return PowerFit(n=int(x.size), skipped="no error for the exponent (the covariance is singular)")
     resid = (lny - _line(lnx, *popt)) / (1.0 if sigma is None else sigma)
-    s2 = float(np.sum(resid ** 2) / (x.size - 2))
+    # (two points: the line through them, no degree of freedom left for an error)
+    s2 = float(np.sum(resid ** 2) / (x.size - 2)) if x.size > 2 else math.nan
     chi2 = math.nan if sigma is None else s2
     # unweighted: the scatter about the line; weighted: the scale factor, never below 1
     pcov = pcov * (s2 if sigma is None else max(1.0, s2))
