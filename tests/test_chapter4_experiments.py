@@ -20,8 +20,10 @@ CPU, float64 (deterministic). Measured when these tolerances were fixed:
 * bouncing_ball (gear3, dt = tau_c/100, t_end = 10), k_n = 5e4, 4e5, 3.2e6: n_c = 19, 23, 27,
   slope d n_c / d ln k_n = 1.92 against 1 / (2 ln(1/e_w)) = 1.99 (e_w = 0.778 on the flat floor).
   Not chaotic: no seed.
-* frictional_flow (2 samples, t_end = 10): far too short for a 500-time-unit steady part, so the
-  analysis falls back to the whole window (flag checked); the bottom layer has ~10 disks.
+* frictional_flow (2 samples, t_end = 40, metrics over t >= 20, rows 4 apart): both samples flow
+  after landing (E over the window 0.30 and 0.83, E >= 0.18 throughout; bottom layer 11 disks,
+  t_w = 0.49). Far too short for a 500-time-unit steady part, so the analysis falls back to the
+  whole window (flag checked).
 """
 
 import json
@@ -122,25 +124,34 @@ def test_collisional_flow_hard_sphere_limit(collisional):
 
 
 # --------------------------------------------------------------------- frictional flow
-def test_frictional_flow_falls_back_and_selects_parts(tmp_path):
-    m, d = run(tmp_path, "frictional_flow")
+@pytest.fixture(scope="module")
+def frictional(tmp_path_factory):
+    return run(tmp_path_factory.mktemp("ff"), "frictional_flow")
+
+
+def test_frictional_flow_falls_back_and_selects_parts(frictional):
+    m, d = frictional
     figures(d, "energy.png", "profiles.png", "snapshot.png")
-    # ci (t_end = 10) is far shorter than one 500-time-unit steady part
+    # ci (t_end = 40) is far shorter than one 500-time-unit steady part
     assert m["steady_selected"] is False and m["fallback_whole_window"] is True and m["n_parts"] == 0
     assert m["n_samples"] == 2 and len(m["sample_E_mean"]) == 2
     assert 7 <= m["n_bottom"] <= 13, m["n_bottom"]  # one layer of disks 0.8-1.0 wide on L = 10.02
     for k in ("E", "N_c", "N_w", "t_c", "t_w", "multi_c", "multi_w"):
         assert math.isfinite(m[k]) and k + "_err" in m
-    # the selection path on the same store, with a part length the short run can hold
+    # the default start (rows 4 apart) lands moving: both samples flow after landing (t ~ 10),
+    # none is a pile at rest (E < 1e-3 from t ~ 6 with rows 1.1 apart, docs/thesis.md)
     ds = xr.open_zarr(str(d / "run.zarr"), consolidated=False)
-    s = C4.frictional_metrics(ds, m_tau(ds, "tau_c"), m_tau(ds, "tau_w"), 5.0, width=1.0, min_duration=2.0,
+    e = ds["energy"].values[ds["time"].values >= 20.0]
+    assert e.min() > 0.1 and min(m["sample_E_mean"]) > 0.2, m["sample_E_mean"]
+    # the selection path on the same store, with a part length the short run can hold
+    s = C4.frictional_metrics(ds, m_tau(ds, "tau_c"), m_tau(ds, "tau_w"), 20.0, width=1.0, min_duration=2.0,
                               e_range=None)
     assert s["steady_selected"] and s["n_parts"] >= 1
     for p in s["parts"]:
         assert p["t_end"] - p["t_start"] > 2.0 and p["sample"] in (0, 1) and p["n_bottom"] >= 1
-    # the disks at rest on the floor touch it all the time (t_w per bottom-layer disk)
+    # the bottom layer of a dense flow is in lasting contact with the floor (t_w per bottom-layer disk)
     assert s["N_w"] > 0 and s["t_w"] > 0.3
-    none = C4.frictional_metrics(ds, m_tau(ds, "tau_c"), m_tau(ds, "tau_w"), 5.0, e_range=(100.0, 200.0),
+    none = C4.frictional_metrics(ds, m_tau(ds, "tau_c"), m_tau(ds, "tau_w"), 20.0, e_range=(100.0, 200.0),
                                  min_duration=2.0, width=10.0)
     assert none["fallback_whole_window"] and none["N_w"] == pytest.approx(m["N_w"])
 

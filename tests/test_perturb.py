@@ -365,7 +365,7 @@ def test_a_density_kick_the_flow_cannot_take_fails_the_run_and_keeps_its_store(t
     from warpgran.engine import SimulationError
 
     monkeypatch.setattr(P, "DENSITY_SWEEPS", 1)  # (the real flows that failed took 200 sweeps: L = 561, A = 0.9)
-    # the frictional flow: ten touching layers compressed by 90%, one sweep of pushes
+    # the frictional flow: rows of ten disks ~1 apart compressed by 90% along the slope, one sweep of pushes
     over = ["scale=ci", "output.progress=none", "run.t_end=2", "run.t_avg_start=0", "perturb.t=1", "perturb.kind=density",
             "perturb.amplitude=[0.9]", "experiment.analysis=none"]
     with pytest.raises(SimulationError, match=r"at t = 1[.0-9]*: perturb.amplitude = \[0.9\] is invalid for this flow"):

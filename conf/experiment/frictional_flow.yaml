@@ -4,8 +4,10 @@
 # each sample's E(t) is cut into steady parts (width of the fluctuations < 0.45 over > 500 time
 # units, mean E in [0.4, 0.8]; footnote 3's exception for the softest k_n is automatic) and the
 # metrics are averaged over the selected parts only; N_w, t_w per particle of the bottom layer.
-# The ci scale (t_end = 10) is far shorter than one 500-time-unit part: its metrics fall back to
-# the whole window (metrics steady_selected = false, fallback_whole_window = true).
+# The start (scenario.row_spacing: 4.0, conf/scenario/frictional_flow.yaml) drops the rows onto the
+# floor by t ~ 10; the ci scale (t_end = 40, averages from t = 20) sees the flow that follows but
+# is far shorter than one 500-time-unit part: its metrics fall back to the whole window (metrics
+# steady_selected = false, fallback_whole_window = true).
 # Stiffness: sweep=hard_sphere.
 defaults:
   - override /scenario: frictional_flow
@@ -29,7 +31,7 @@ output:
 
 scales:
   ci:
-    run: {t_end: 10.0, t_avg_start: 5.0, replicas: 2}
+    run: {t_end: 40.0, t_avg_start: 20.0, replicas: 2}
     output: {every: 0.5, snapshot_every: 1.0}
   quick:
     run: {t_end: 1500.0, t_avg_start: 200.0, replicas: 3}
