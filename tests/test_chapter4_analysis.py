@@ -145,6 +145,49 @@ def test_steady_parts_strict_splits_a_slow_drift_and_window_does_not():
     assert strict[0][1] < 2999.0 and strict[0][1] - strict[0][0] > 500
 
 
+def flow_then_rest_trace(dt=0.5, seed=1):
+    """E(t) of a sample that flows at E = 0.25-0.35 for t < 800, then stops (E falls by e every
+    10 time units) and rests (creep at E ~ 1e-5, as a pile at rest measures, E < 2e-4)."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(0, 3000, dt)
+    e = np.where(t < 800, 0.25 + 0.1 * rng.random(t.size), 0.3 * np.exp(-(t - 800) / 10.0))
+    return t, e + 1e-5 * rng.random(t.size)
+
+
+@pytest.mark.parametrize("method", ["strict", "window"])
+def test_steady_parts_refuse_a_pile_at_rest(method):
+    """Footnote 3's exception (no lower energy limit) and a selection without e_range keep only
+    the flowing part, not the pile at rest: a sample below the floor E_AT_REST is in no part."""
+    from warpgran.analysis.chapter4.flow import E_AT_REST
+
+    assert 1e-3 < E_AT_REST < 0.25  # between a pile at rest and the slowest flows
+    t, e = flow_then_rest_trace()
+    rest = t > 900
+    # without the floor, both selections take the resting pile for a steady flow (the hole)
+    for kw in ({"soft_exception": True}, {"e_range": None}):
+        parts, mask = C.steady_parts(t, e, method=method, e_floor=None, **kw)
+        assert mask[rest].any(), kw
+        assert min(m for _, _, m in parts) < E_AT_REST or parts[0][1] > 2000, (kw, parts)
+    # with it: one part, the flow before the stop, mean 0.30
+    for kw in ({"soft_exception": True}, {"e_range": None}):
+        parts, mask = C.steady_parts(t, e, method=method, **kw)
+        assert len(parts) == 1, (kw, parts)
+        a, b, mean = parts[0]
+        assert a == 0.0 and 790 <= b < 900 and mean == pytest.approx(0.30, abs=0.01), (kw, parts)
+        assert not mask[rest].any() and mask[t < 700].all()
+    # the thesis' range [0.4, 0.8] without the exception: nothing (0.30 < 0.4)
+    assert C.steady_parts(t, e, method=method)[0] == []
+    # a pile at rest throughout: no part at all, whatever the range
+    still = 1e-5 * np.random.default_rng(2).random(t.size)
+    assert C.steady_parts(t, still, method=method, soft_exception=True)[0] == []
+    assert C.steady_parts(t, still, method=method, e_range=None)[0] == []
+    assert len(C.steady_parts(t, still, method=method, e_range=None, e_floor=None)[0]) == 1
+    # a flow that dips below the floor once (a jam and restart) is cut there into two parts
+    jam = np.where((t > 1400) & (t < 1420), 0.01, 0.5 + 0.1 * np.sin(t))
+    parts, mask = C.steady_parts(t, jam, method=method)
+    assert len(parts) == 2 and parts[0][1] <= 1400 < 1420 <= parts[1][0] and not mask[(t > 1400) & (t < 1420)].any()
+
+
 # ------------------------------------------------------------------------- inelastic collapse
 def test_collapse_time_and_log_law_formulas():
     assert C.collapse_time_hard_sphere(1.0, 0.7) == pytest.approx(2 / 0.3)  # eq. 4.3

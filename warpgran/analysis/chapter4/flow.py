@@ -58,14 +58,41 @@ def _longest_from_each_start(y, width):
     return j_of
 
 
+#: Mean kinetic energy per disk below which a frictional sample is at rest, not flowing. The energy
+#: scale of a flowing sample is E ~ m u^2 / 2 with u ~ sqrt(g d), the thesis' unit speed: 0.4 for
+#: the disks of mean mass 0.81 (diameters 0.8-1.0, m = d^2), which is the lower limit of the thesis'
+#: range [0.4, 0.8] (section 4.3.3). The floor is a tenth of it (a mean speed ~ 0.3 sqrt(g d)): piles
+#: at rest measured E < 2e-4 and the slowest flows ~ 0.38 (docs/thesis.md#figure-48-et-of-three-frictional-samples),
+#: so it sits two decades above rest and a decade below the slowest flow.
+E_AT_REST = 0.04
+
+
+def _moving_runs(e, e_floor):
+    """(first, last) index of each maximal run of samples with E >= e_floor (all of them if None)."""
+    if e_floor is None:
+        return [(0, e.size - 1)] if e.size else []
+    moving = np.concatenate(([False], e >= e_floor, [False]))
+    edges = np.flatnonzero(np.diff(moving.astype(np.int8)))
+    return [(int(a), int(b) - 1) for a, b in zip(edges[::2], edges[1::2])]
+
+
 def steady_parts(time, energy, width: float = 0.45, min_duration: float = 500.0,
                  e_range: tuple[float, float] | None = (0.4, 0.8), soft_exception: bool = False,
-                 method: str = "strict"):
+                 method: str = "strict", e_floor: float | None = E_AT_REST):
     """Steady parts of E(t) by the frictional-flow selection of section 4.3.3 (lines 567-569).
 
     The thesis: "the steady part of the time sequence ... [is] the part where the width of the
     energy fluctuations is smaller than 0.45 over the time period longer than 500. Second, we
     exclude the data whose averaged energy is out of the range [0.4, 0.8]."
+
+    A steady part is a steady *flow*: samples with E < ``e_floor`` (default :data:`E_AT_REST`) are
+    a pile at rest and belong to no part; they cut E(t) into runs of motion, and the parts are
+    sought inside each run. So every kept part's mean E is above ``e_floor``: a stopped sample
+    passes the width test trivially (E ~ 0 fluctuates by ~0), and without the floor footnote 3's
+    exception, or ``e_range=None``, would take it for a steady flow; a sample that flows and then
+    stops (figure 4.8's sample 2) keeps only its flowing part. With the thesis' range [0.4, 0.8]
+    the floor only matters for a part that dips below it (a flow that jams and restarts).
+    ``e_floor=None`` (or 0) turns it off.
 
     Interpretation of "width of the energy fluctuations" (max - min of E over the part):
 
@@ -81,12 +108,33 @@ def steady_parts(time, energy, width: float = 0.45, min_duration: float = 500.0,
 
     Then parts whose time-averaged energy lies outside ``e_range`` are dropped (None: keep all).
     ``soft_exception=True`` is footnote 3: for the softest case (k_n = :data:`SOFTEST_K_N`) the
-    thesis kept parts below the lower limit, so only the upper limit is applied.
+    thesis kept parts below the lower limit, so only the upper limit is applied (and the floor).
 
     Returns (parts, mask): a list of (t_start, t_end, mean energy) of the kept parts, and a
     boolean array over ``time``, True on the samples of kept parts.
     """
     t, e = _xy(time, energy)
+    n = t.size
+    if method not in ("strict", "window"):
+        raise ValueError(f"method = {method!r} is invalid: allowed 'strict', 'window'")
+    cands = []
+    for s, f in _moving_runs(e, e_floor if e_floor else None):
+        cands += [(a + s, b + s) for a, b in _candidates(t[s:f + 1], e[s:f + 1], width, min_duration, method)]
+    parts = []
+    mask = np.zeros(n, dtype=bool)
+    for a, b in cands:
+        mean = _tmean(t[a:b + 1], e[a:b + 1])
+        if e_range is not None:
+            lo, hi = e_range
+            if mean > hi or (mean < lo and not soft_exception):
+                continue
+        parts.append((float(t[a]), float(t[b]), mean))
+        mask[a:b + 1] = True
+    return parts, mask
+
+
+def _candidates(t, e, width, min_duration, method):
+    """(first, last) index of each part of (t, e) narrower than ``width`` over > ``min_duration``."""
     n = t.size
     cands = []
     if method == "strict":
@@ -99,7 +147,7 @@ def steady_parts(time, energy, width: float = 0.45, min_duration: float = 500.0,
                 i = j + 1
             else:
                 i += 1
-    elif method == "window":
+    else:
         j_of = _longest_from_each_start(e, width)
         # window [t_i, t_i + min_duration] is narrow iff its last sample index <= j_of[i]
         end_idx = np.searchsorted(t, t + min_duration, side="right") - 1
@@ -109,19 +157,7 @@ def steady_parts(time, energy, width: float = 0.45, min_duration: float = 500.0,
                 cands[-1] = (cands[-1][0], max(cands[-1][1], int(end_idx[i])))
             else:
                 cands.append((int(i), int(end_idx[i])))
-    else:
-        raise ValueError(f"method = {method!r} is invalid: allowed 'strict', 'window'")
-    parts = []
-    mask = np.zeros(n, dtype=bool)
-    for a, b in cands:
-        mean = _tmean(t[a:b + 1], e[a:b + 1])
-        if e_range is not None:
-            lo, hi = e_range
-            if mean > hi or (mean < lo and not soft_exception):
-                continue
-        parts.append((float(t[a]), float(t[b]), mean))
-        mask[a:b + 1] = True
-    return parts, mask
+    return cands
 
 
 # ------------------------------------------------------------------ profiles (figs 4.6, 4.9)
@@ -179,7 +215,7 @@ def collisional_flow(run_dir, store_path, cfg, mat) -> dict:
 
 # ------------------------------------------------------------------ frictional flow (4.3.3)
 FRICTIONAL_DEFAULTS = {"width": 0.45, "min_duration": 500.0, "e_range": [0.4, 0.8], "method": "strict",
-                       "soft_exception": None, "n_blocks": 10}
+                       "e_floor": E_AT_REST, "soft_exception": None, "n_blocks": 10}
 _SERIES = ("time", "step", "collisions_pp", "collisions_floor", "contact_steps_pp", "contact_steps_floor",
            "contact_steps_multi", "energy_steps")
 
@@ -214,11 +250,13 @@ def _combine(parts_metrics, weights, names) -> dict:
 
 
 def frictional_metrics(ds, tau_c: float, tau_w: float, t_start: float, width=0.45, min_duration=500.0,
-                       e_range=(0.4, 0.8), method="strict", soft_exception=False, n_blocks=10) -> dict:
+                       e_range=(0.4, 0.8), method="strict", soft_exception=False, n_blocks=10,
+                       e_floor=E_AT_REST) -> dict:
     """Section 4.3.3's averages over the steady parts of every sample (replica) of a store.
 
     Each replica's E-bar(t) over t >= t_start goes through :func:`steady_parts` (width,
-    min_duration, e_range, method, soft_exception: footnote 3). Per selected part [t_a, t_b]
+    min_duration, e_range, method, soft_exception: footnote 3; e_floor: no part holds a sample
+    at rest). Per selected part [t_a, t_b]
     (rows of the store), :func:`warpgran.analysis.metrics.block_metrics` over that replica's
     counters gives E, N_c, t_c, multi_c, t_multi per particle in the system and N_w, t_w, multi_w
     per particle *of the bottom layer* (thesis: "the collision rate ... between the particles and
@@ -272,7 +310,7 @@ def frictional_metrics(ds, tau_c: float, tau_w: float, t_start: float, width=0.4
             continue
         found, _ = steady_parts(tw, ew, width=width, min_duration=min_duration,
                                 e_range=None if e_range is None else tuple(e_range),
-                                soft_exception=soft_exception, method=method)
+                                soft_exception=soft_exception, method=method, e_floor=e_floor)
         for ta, tb, emean in found:
             ia, ib = int(np.searchsorted(t, ta - 1e-12)), int(np.searchsorted(t, tb + 1e-12) - 1)
             if ib - ia < 2:
@@ -287,7 +325,7 @@ def frictional_metrics(ds, tau_c: float, tau_w: float, t_start: float, width=0.4
            "n_samples": R, "selected_time": float(sum(weights)), "sample_E_mean": sample_e,
            "selection": {"width": width, "min_duration": min_duration,
                          "e_range": None if e_range is None else list(e_range), "method": method,
-                         "soft_exception": bool(soft_exception)}}
+                         "soft_exception": bool(soft_exception), "e_floor": e_floor}}
     if parts:
         out.update(_combine(per_part, weights, NAMES))
         out["n_bottom"] = float(np.average([p["n_bottom"] for p in parts], weights=weights))
@@ -303,15 +341,15 @@ def frictional_metrics(ds, tau_c: float, tau_w: float, t_start: float, width=0.4
 
 def frictional_flow(run_dir, store_path, cfg, mat) -> dict:
     """Section 4.3.3 (figures 4.8-4.10): run.replicas samples (seeds seed, seed+1, ...), each
-    sample's E-bar(t) over t >= run.t_avg_start cut into steady parts by the thesis' selection
-    (experiment.params: width 0.45, min_duration 500, e_range [0.4, 0.8], method; soft_exception
-    null = automatic, footnote 3, for k_n <= :data:`SOFTEST_K_N`) and the metrics averaged over the
-    selected parts only, with N_w, t_w, multi_w per particle of the bottom layer
+    sample's E-bar(t) over t >= run.t_avg_start cut into steady parts by the selection of
+    experiment.params (width 0.45, min_duration 500, e_range [0.4, 0.8], method strict, e_floor
+    :data:`E_AT_REST`; soft_exception null = automatic, footnote 3, for k_n <= :data:`SOFTEST_K_N`)
+    and the metrics averaged over the selected parts only, with N_w, t_w, multi_w per particle of
+    the bottom layer
     (:func:`frictional_metrics`). When no part qualifies, ``steady_selected`` is False and the
-    metrics are over the whole window (the ci scale, t_end = 10, is far shorter than one
-    500-time-unit part: it always falls back). Figures: energy.png (Fig. 4.8: E(t) of each
-    sample, the selected parts shaded), profiles.png (Fig. 4.9: n(y), u(y) of sample 0 over the
-    window), snapshot.png."""
+    metrics are over the whole window (a ci-scale run, far shorter than one 500-time-unit part,
+    always falls back). Figures: energy.png (Fig. 4.8: E(t) of each sample, the selected parts
+    shaded), profiles.png (Fig. 4.9: n(y), u(y) of sample 0 over the window), snapshot.png."""
     from ...render import draw_snapshot
     from ..profiles import layer_profiles
 
@@ -323,7 +361,8 @@ def frictional_flow(run_dir, store_path, cfg, mat) -> dict:
     t0 = float(cfg.run.t_avg_start)
     out = frictional_metrics(ds, mat.tau_c, mat.tau_w, t0, width=float(p["width"]),
                              min_duration=float(p["min_duration"]), e_range=p["e_range"], method=p["method"],
-                             soft_exception=bool(soft), n_blocks=int(p["n_blocks"]))
+                             soft_exception=bool(soft), n_blocks=int(p["n_blocks"]),
+                             e_floor=None if p["e_floor"] is None else float(p["e_floor"]))
     t = ds["time"].values
     e = ds["energy"].values
     out["E_final"] = float(e[-1].mean())
@@ -343,9 +382,10 @@ def frictional_flow(run_dir, store_path, cfg, mat) -> dict:
     ax.axvline(t0, color="k", lw=0.6, ls=":")
     ax.set_xlabel(T_LABEL)
     ax.set_ylabel(label("kinetic energy per particle E(t)", "energy"))
-    sel = ("steady parts shaded" if out["steady_selected"]
-           else "no steady part (width < %g over > %g): metrics over the whole window" % (p["width"], p["min_duration"]))
-    ax.set_title(figure_title(ds.attrs, "Fig. 4.8", f"frictional flow, $k_n$ = {mat.k_n:.3g}; {sel}"), fontsize=9)
+    how = ("steady parts shaded" if out["steady_selected"]
+           else "no steady part (width < %g over > %g): metrics over the whole window"
+           % (p["width"], p["min_duration"]))
+    ax.set_title(figure_title(ds.attrs, "Fig. 4.8", f"frictional flow, $k_n$ = {mat.k_n:.3g}; {how}"), fontsize=9)
     ax.legend(frameon=False, fontsize=8)
     fig.tight_layout()
     fig.savefig(os.path.join(run_dir, "energy.png"), dpi=120)
