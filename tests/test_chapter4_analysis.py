@@ -188,6 +188,38 @@ def test_steady_parts_refuse_a_pile_at_rest(method):
     assert len(parts) == 2 and parts[0][1] <= 1400 < 1420 <= parts[1][0] and not mask[(t > 1400) & (t < 1420)].any()
 
 
+def test_frictional_selection_from_experiment_params():
+    """experiment.params -> frictional_metrics' arguments: the thesis' rule by default, the
+    "flowing" preset, a key given besides a preset, and bad values named by their config key."""
+    from warpgran.analysis.chapter4.flow import E_AT_REST, SOFTEST_K_N, frictional_selection
+    from warpgran.material import ParameterError
+
+    d = frictional_selection({}, 5e4)
+    assert d == {"width": 0.45, "min_duration": 500.0, "e_range": (0.4, 0.8), "method": "strict",
+                 "soft_exception": False, "e_floor": E_AT_REST, "n_blocks": 10, "selection": "thesis"}
+    assert frictional_selection({}, SOFTEST_K_N)["soft_exception"] is True  # footnote 3, automatic
+    f = frictional_selection({"selection": "flowing"}, SOFTEST_K_N)
+    assert f["width"] == math.inf and f["e_range"] == (0.3, 1.2) and f["soft_exception"] is False
+    assert f["min_duration"] == 500.0 and f["e_floor"] == E_AT_REST
+    # an experiment's own listing of the thesis values does not block the preset
+    listed = {"selection": "flowing", "width": 0.45, "e_range": [0.4, 0.8], "min_duration": 500.0, "method": "strict"}
+    assert frictional_selection(listed, 5e4) == f
+    # a key given another value wins over the preset
+    g = frictional_selection({"selection": "flowing", "e_range": [0.2, 1.5]}, 5e4)
+    assert g["e_range"] == (0.2, 1.5) and g["width"] == math.inf
+    # the literal values, from the analysis command line (JSON) or Hydra
+    h = frictional_selection({"width": 1e9, "e_range": [0.3, 1.2], "e_floor": None, "soft_exception": True}, 5e4)
+    assert h["width"] == 1e9 and h["e_range"] == (0.3, 1.2) and h["e_floor"] is None and h["soft_exception"]
+    assert frictional_selection({"width": "inf"}, 5e4)["width"] == math.inf
+    assert frictional_selection({"e_range": None}, 5e4)["e_range"] is None
+    for bad, key in (({"selection": "relaxed"}, "selection"), ({"width": 0}, "width"), ({"width": "wide"}, "width"),
+                     ({"e_range": [0.8, 0.4]}, "e_range"), ({"e_range": 0.4}, "e_range"), ({"method": "loose"}, "method"),
+                     ({"min_duration": -1}, "min_duration"), ({"e_floor": -0.1}, "e_floor"),
+                     ({"soft_exception": "yes"}, "soft_exception"), ({"n_blocks": 0}, "n_blocks")):
+        with pytest.raises(ParameterError, match=rf"experiment\.params\.{key} = .* is invalid: allowed"):
+            frictional_selection(bad, 5e4)
+
+
 # ------------------------------------------------------------------------- inelastic collapse
 def test_collapse_time_and_log_law_formulas():
     assert C.collapse_time_hard_sphere(1.0, 0.7) == pytest.approx(2 / 0.3)  # eq. 4.3

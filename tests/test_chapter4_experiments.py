@@ -23,7 +23,8 @@ CPU, float64 (deterministic). Measured when these tolerances were fixed:
 * frictional_flow (2 samples, t_end = 40, metrics over t >= 20, rows 4 apart): both samples flow
   after landing (E over the window 0.30 and 0.83, E >= 0.18 throughout; bottom layer 11 disks,
   t_w = 0.49). Far too short for a 500-time-unit steady part, so the analysis falls back to the
-  whole window (flag checked).
+  whole window (flag checked); the selection's parameters are checked to reach it from both
+  command lines with parts of > 10.
 """
 
 import json
@@ -154,6 +155,67 @@ def test_frictional_flow_falls_back_and_selects_parts(frictional):
     none = C4.frictional_metrics(ds, m_tau(ds, "tau_c"), m_tau(ds, "tau_w"), 20.0, e_range=(100.0, 200.0),
                                  min_duration=2.0, width=10.0)
     assert none["fallback_whole_window"] and none["N_w"] == pytest.approx(m["N_w"])
+
+
+def _whole_window_parts(metrics, t_first, t_last):
+    return sorted((p["sample"], p["t_start"], p["t_end"]) for p in metrics["parts"]), [
+        (r, t_first, t_last) for r in range(2)]
+
+
+def test_frictional_selection_from_the_command_lines(frictional, tmp_path):
+    """The steady-part selection reaches frictional_metrics from both command lines: at
+    re-analysis (python -m warpgran.analysis RUN_DIR --param KEY=VALUE) and at run time
+    (experiment.params.KEY=VALUE, as a sweep's jobs get them), the relaxed selection of
+    figure 4.10 by its values and by its name. The ci samples: E over the window 0.30 and 0.83."""
+    from warpgran.analysis.__main__ import main as reanalyse
+    from warpgran.config import apply_scale, make_material
+
+    m, d = frictional
+    ds = xr.open_zarr(str(d / "run.zarr"), consolidated=False)
+    t = ds["time"].values
+    t_first, t_last = float(t[t >= 20.0 - 1e-12][0]), float(t[-1])
+    assert m["sample_E_mean"][0] < 0.5 < m["sample_E_mean"][1] < 1.2
+
+    def cli(name, *params):
+        out = tmp_path / name
+        argv = [str(d), "--out", str(out)]
+        for kv in params:
+            argv += ["--param", kv]
+        assert reanalyse(argv) == 0
+        with open(out / "metrics.json") as fh:
+            return json.load(fh)
+
+    # the thesis' rule (the run's own params): no part of > 500 in a 20-long window
+    thesis = cli("thesis")
+    assert thesis["n_parts"] == 0 and thesis["selection"]["name"] == "thesis"
+    # the relaxed selection by its values (figure 4.10's call), parts shorter than 500 allowed:
+    # each sample's whole window is one part
+    lit = cli("literal", "width=1e9", "e_range=[0.2,1.2]", "min_duration=10")
+    got, want = _whole_window_parts(lit, t_first, t_last)
+    assert got == want and lit["selection"]["width"] == 1e9 and lit["selection"]["e_range"] == [0.2, 1.2]
+    assert lit["N_c"] == pytest.approx(m["N_c"], rel=1e-6)  # the same rows, pooled or part by part
+    # by its name, with a narrower range given besides it: only the faster sample
+    named = cli("named", "selection=flowing", "min_duration=10", "e_range=[0.5,1.2]")
+    assert named["selection"]["width"] == math.inf and named["selection"]["name"] == "flowing"
+    assert [(p["sample"], p["t_start"], p["t_end"]) for p in named["parts"]] == [(1, t_first, t_last)]
+    # (the metrics' E averages every step, the sample's mean the output rows)
+    assert named["E"] == pytest.approx(m["sample_E_mean"][1], rel=2e-3)
+    # the name selects as figure 4.10's values do (width=1e9, e_range=[0.3,1.2])
+    assert cli("flowing", "selection=flowing", "min_duration=10")["parts"] == cli(
+        "values", "width=1e9", "e_range=[0.3,1.2]", "min_duration=10")["parts"]
+    # a range no sample meets: back to the whole window
+    assert cli("empty", "selection=flowing", "min_duration=10", "e_range=[5,6]")["fallback_whole_window"]
+    # run time: experiment.params on the experiment's command line reach the analysis
+    cfg = apply_scale(registry.compose("frictional_flow", [
+        "scale=ci", "experiment.params.selection=flowing", "experiment.params.min_duration=10",
+        "experiment.params.e_range=[0.5,1.2]"]))
+    (tmp_path / "runtime").mkdir()
+    rt = C4.frictional_flow(str(tmp_path / "runtime"), str(d / "run.zarr"), cfg, make_material(cfg.material))
+    assert rt["parts"] == named["parts"] and rt["E"] == named["E"] and rt["selection"] == named["selection"]
+    with pytest.raises(ValueError, match=r"experiment\.params\.width = -1 is invalid"):
+        C4.frictional_flow(str(tmp_path / "runtime"), str(d / "run.zarr"),
+                           apply_scale(registry.compose("frictional_flow", ["scale=ci", "experiment.params.width=-1"])),
+                           make_material(cfg.material))
 
 
 def m_tau(ds, name):

@@ -4,7 +4,10 @@
 # each sample's E(t) is cut into steady parts (width of the fluctuations < 0.45 over > 500 time
 # units, mean E in [0.4, 0.8]; footnote 3's exception for the softest k_n is automatic; no part
 # holds a sample at rest, E < e_floor) and the metrics are averaged over the selected parts only;
-# N_w, t_w per particle of the bottom layer.
+# N_w, t_w per particle of the bottom layer. experiment.params.selection=flowing is the relaxed
+# selection of figure 4.10's exponents (each flowing sample's whole window, mean E in [0.3, 1.2]);
+# a key given besides it (e_range=[0.2,1.5]) wins. The same keys re-analyse a run:
+#   python -m warpgran.analysis RUN_DIR --param selection=flowing
 # The start (scenario.row_spacing: 4.0, conf/scenario/frictional_flow.yaml) drops the rows onto the
 # floor by t ~ 10; the ci scale (t_end = 40, averages from t = 20) sees the flow that follows but
 # is far shorter than one 500-time-unit part: its metrics fall back to the whole window (metrics
@@ -20,8 +23,8 @@ experiment:
   description: 100 polydisperse disks in ten layers on a flat slope (sin theta = 0.2), several samples, steady parts only
   thesis: section 4.3.3, figures 4.7-4.10
   analysis: frictional_flow
-  params: {width: 0.45, min_duration: 500.0, e_range: [0.4, 0.8], method: strict, e_floor: 0.04, soft_exception: null,
-           n_blocks: 10}
+  params: {selection: thesis, width: 0.45, min_duration: 500.0, e_range: [0.4, 0.8], method: strict, e_floor: 0.04,
+           soft_exception: null, n_blocks: 10}
 
 run:
   replicas: 3

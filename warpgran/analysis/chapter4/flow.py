@@ -1,9 +1,10 @@
 """Collisional and frictional flow (thesis sections 4.3.2-4.3.3; figures 4.5-4.10).
 
-:func:`steady_parts`: the frictional-flow selection of section 4.3.3; :func:`frictional_metrics`:
-its averages over the selected steady parts of each sample, N_w and t_w per particle of the
-bottom layer; the analyses :func:`collisional_flow` (the stiffness metrics and the layer profiles
-of Fig. 4.6) and :func:`frictional_flow` (Figs. 4.8-4.9).
+:func:`steady_parts`: the frictional-flow selection of section 4.3.3 (named presets
+:data:`SELECTIONS`, parameters from ``experiment.params`` by :func:`frictional_selection`);
+:func:`frictional_metrics`: its averages over the selected steady parts of each sample, N_w and
+t_w per particle of the bottom layer; the analyses :func:`collisional_flow` (the stiffness
+metrics and the layer profiles of Fig. 4.6) and :func:`frictional_flow` (Figs. 4.8-4.9).
 """
 
 from __future__ import annotations
@@ -214,8 +215,86 @@ def collisional_flow(run_dir, store_path, cfg, mat) -> dict:
 
 
 # ------------------------------------------------------------------ frictional flow (4.3.3)
-FRICTIONAL_DEFAULTS = {"width": 0.45, "min_duration": 500.0, "e_range": [0.4, 0.8], "method": "strict",
-                       "e_floor": E_AT_REST, "soft_exception": None, "n_blocks": 10}
+#: Named steady-part selections (``experiment.params.selection``), each the values it gives
+#: width, min_duration, e_range and method. "thesis": section 4.3.3's rule (fluctuations
+#: narrower than 0.45 over more than 500, mean E in [0.4, 0.8]), footnote 3's exception automatic
+#: at the softest k_n. "flowing": each sample's flowing stretch over the whole window as one part
+#: (no width test; still longer than 500 and above :data:`E_AT_REST`) with a mean E in [0.3, 1.2],
+#: no exception: the selection of figure 4.10's exponents in docs/thesis.md, which keeps every
+#: sample that flows at the thesis' energy scale, stopped and run-away samples left out.
+SELECTIONS = {
+    "thesis": {"width": 0.45, "min_duration": 500.0, "e_range": [0.4, 0.8], "method": "strict"},
+    "flowing": {"width": math.inf, "min_duration": 500.0, "e_range": [0.3, 1.2], "method": "strict"},
+}
+FRICTIONAL_DEFAULTS = {"selection": "thesis", **SELECTIONS["thesis"], "e_floor": E_AT_REST, "soft_exception": None,
+                       "n_blocks": 10}
+
+
+def _param_error(key, value, allowed):
+    from ...material import ParameterError
+
+    return ParameterError(f"experiment.params.{key} = {value!r} is invalid: allowed {allowed}")
+
+
+def _number(p, key):
+    v = p[key]
+    if isinstance(v, str):
+        try:
+            v = float(v)  # "inf" from the analysis command line
+        except ValueError:
+            pass
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or math.isnan(v):
+        raise _param_error(key, p[key], "a number")
+    return float(v)
+
+
+def frictional_selection(params: dict, k_n: float) -> dict:
+    """The keyword arguments of :func:`frictional_metrics` from ``experiment.params`` (over
+    :data:`FRICTIONAL_DEFAULTS`). ``selection`` names a preset of :data:`SELECTIONS`; a key of
+    the preset given a value other than the thesis' wins over the preset (``selection=flowing
+    e_range=[0.2,1.5]``). ``soft_exception`` null is automatic: footnote 3's exception for the
+    thesis' selection at k_n <= :data:`SOFTEST_K_N`, none for the others. Raises ParameterError
+    naming the key (``experiment.params.width`` ...) and its allowed values."""
+    p = {**FRICTIONAL_DEFAULTS, **params}
+    sel = p["selection"]
+    if sel not in SELECTIONS:
+        raise _param_error("selection", sel, " or ".join(map(repr, SELECTIONS)))
+    thesis = SELECTIONS["thesis"]
+    for k, v in SELECTIONS[sel].items():
+        given = list(p[k]) if k == "e_range" and isinstance(p[k], (list, tuple)) else p[k]
+        if given == thesis[k]:
+            p[k] = v
+    width, min_duration = _number(p, "width"), _number(p, "min_duration")
+    if not width > 0:
+        raise _param_error("width", p["width"], "width > 0 (inf: no width test)")
+    if not (min_duration >= 0 and math.isfinite(min_duration)):
+        raise _param_error("min_duration", p["min_duration"], "a finite min_duration >= 0")
+    e_range = p["e_range"]
+    if e_range is not None:
+        try:
+            lo, hi = (float(v) for v in e_range)
+        except (TypeError, ValueError):
+            raise _param_error("e_range", e_range, "[lo, hi] with 0 <= lo <= hi, or null (no range)") from None
+        if not 0 <= lo <= hi:
+            raise _param_error("e_range", e_range, "[lo, hi] with 0 <= lo <= hi, or null (no range)")
+        e_range = (lo, hi)
+    if p["method"] not in ("strict", "window"):
+        raise _param_error("method", p["method"], "'strict' or 'window'")
+    e_floor = None if p["e_floor"] is None else _number(p, "e_floor")
+    if e_floor is not None and not (0 <= e_floor < math.inf):
+        raise _param_error("e_floor", p["e_floor"], "a finite e_floor >= 0, or null (no floor)")
+    soft = p["soft_exception"]
+    if soft is None:
+        soft = sel == "thesis" and k_n <= SOFTEST_K_N * (1 + 1e-9)
+    elif not isinstance(soft, bool):
+        raise _param_error("soft_exception", soft, "true, false or null (automatic)")
+    nb = p["n_blocks"]
+    if isinstance(nb, bool) or not isinstance(nb, int) or nb < 1:
+        raise _param_error("n_blocks", nb, "an integer >= 1")
+    return {"width": width, "min_duration": min_duration, "e_range": e_range, "method": p["method"],
+            "soft_exception": soft, "e_floor": e_floor, "n_blocks": nb, "selection": sel}
+
+
 _SERIES = ("time", "step", "collisions_pp", "collisions_floor", "contact_steps_pp", "contact_steps_floor",
            "contact_steps_multi", "energy_steps")
 
@@ -251,12 +330,12 @@ def _combine(parts_metrics, weights, names) -> dict:
 
 def frictional_metrics(ds, tau_c: float, tau_w: float, t_start: float, width=0.45, min_duration=500.0,
                        e_range=(0.4, 0.8), method="strict", soft_exception=False, n_blocks=10,
-                       e_floor=E_AT_REST) -> dict:
+                       e_floor=E_AT_REST, selection=None) -> dict:
     """Section 4.3.3's averages over the steady parts of every sample (replica) of a store.
 
     Each replica's E-bar(t) over t >= t_start goes through :func:`steady_parts` (width,
     min_duration, e_range, method, soft_exception: footnote 3; e_floor: no part holds a sample
-    at rest). Per selected part [t_a, t_b]
+    at rest). ``selection`` (a name of :data:`SELECTIONS`, or None) is only recorded. Per selected part [t_a, t_b]
     (rows of the store), :func:`warpgran.analysis.metrics.block_metrics` over that replica's
     counters gives E, N_c, t_c, multi_c, t_multi per particle in the system and N_w, t_w, multi_w
     per particle *of the bottom layer* (thesis: "the collision rate ... between the particles and
@@ -323,7 +402,7 @@ def frictional_metrics(ds, tau_c: float, tau_w: float, t_start: float, width=0.4
     out = {"steady_selected": bool(parts), "fallback_whole_window": not parts, "parts": parts,
            "n_parts": len(parts), "samples_selected": sorted({p["sample"] for p in parts}),
            "n_samples": R, "selected_time": float(sum(weights)), "sample_E_mean": sample_e,
-           "selection": {"width": width, "min_duration": min_duration,
+           "selection": {"name": selection, "width": width, "min_duration": min_duration,
                          "e_range": None if e_range is None else list(e_range), "method": method,
                          "soft_exception": bool(soft_exception), "e_floor": e_floor}}
     if parts:
@@ -342,10 +421,11 @@ def frictional_metrics(ds, tau_c: float, tau_w: float, t_start: float, width=0.4
 def frictional_flow(run_dir, store_path, cfg, mat) -> dict:
     """Section 4.3.3 (figures 4.8-4.10): run.replicas samples (seeds seed, seed+1, ...), each
     sample's E-bar(t) over t >= run.t_avg_start cut into steady parts by the selection of
-    experiment.params (width 0.45, min_duration 500, e_range [0.4, 0.8], method strict, e_floor
-    :data:`E_AT_REST`; soft_exception null = automatic, footnote 3, for k_n <= :data:`SOFTEST_K_N`)
-    and the metrics averaged over the selected parts only, with N_w, t_w, multi_w per particle of
-    the bottom layer
+    experiment.params (:func:`frictional_selection`: ``selection`` thesis by default, width 0.45,
+    min_duration 500, e_range [0.4, 0.8], method strict, e_floor :data:`E_AT_REST`;
+    soft_exception null = automatic, footnote 3, for k_n <= :data:`SOFTEST_K_N`; ``selection``
+    flowing: the relaxed selection of figure 4.10's exponents) and the metrics averaged over the
+    selected parts only, with N_w, t_w, multi_w per particle of the bottom layer
     (:func:`frictional_metrics`). When no part qualifies, ``steady_selected`` is False and the
     metrics are over the whole window (a ci-scale run, far shorter than one 500-time-unit part,
     always falls back). Figures: energy.png (Fig. 4.8: E(t) of each sample, the selected parts
@@ -353,16 +433,10 @@ def frictional_flow(run_dir, store_path, cfg, mat) -> dict:
     from ...render import draw_snapshot
     from ..profiles import layer_profiles
 
-    p = _params(cfg, FRICTIONAL_DEFAULTS)
-    soft = p["soft_exception"]
-    if soft is None:
-        soft = mat.k_n <= SOFTEST_K_N * (1 + 1e-9)
+    sel = frictional_selection(_params(cfg, {}), mat.k_n)
     ds = _open(store_path)
     t0 = float(cfg.run.t_avg_start)
-    out = frictional_metrics(ds, mat.tau_c, mat.tau_w, t0, width=float(p["width"]),
-                             min_duration=float(p["min_duration"]), e_range=p["e_range"], method=p["method"],
-                             soft_exception=bool(soft), n_blocks=int(p["n_blocks"]),
-                             e_floor=None if p["e_floor"] is None else float(p["e_floor"]))
+    out = frictional_metrics(ds, mat.tau_c, mat.tau_w, t0, **sel)
     t = ds["time"].values
     e = ds["energy"].values
     out["E_final"] = float(e[-1].mean())
@@ -376,15 +450,15 @@ def frictional_flow(run_dir, store_path, cfg, mat) -> dict:
         for part in out["parts"]:
             if part["sample"] == r:
                 ax.axvspan(part["t_start"], part["t_end"], color=line.get_color(), alpha=0.15)
-    if p["e_range"] is not None:
-        for v in p["e_range"]:
+    if sel["e_range"] is not None:
+        for v in sel["e_range"]:
             ax.axhline(v, color="0.6", lw=0.6, ls="--")
     ax.axvline(t0, color="k", lw=0.6, ls=":")
     ax.set_xlabel(T_LABEL)
     ax.set_ylabel(label("kinetic energy per particle E(t)", "energy"))
-    how = ("steady parts shaded" if out["steady_selected"]
+    how = ("%s selection, steady parts shaded" % sel["selection"] if out["steady_selected"]
            else "no steady part (width < %g over > %g): metrics over the whole window"
-           % (p["width"], p["min_duration"]))
+           % (sel["width"], sel["min_duration"]))
     ax.set_title(figure_title(ds.attrs, "Fig. 4.8", f"frictional flow, $k_n$ = {mat.k_n:.3g}; {how}"), fontsize=9)
     ax.legend(frameon=False, fontsize=8)
     fig.tight_layout()
