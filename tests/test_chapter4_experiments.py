@@ -20,8 +20,11 @@ CPU, float64 (deterministic). Measured when these tolerances were fixed:
 * bouncing_ball (gear3, dt = tau_c/100, t_end = 10), k_n = 5e4, 4e5, 3.2e6: n_c = 19, 23, 27,
   slope d n_c / d ln k_n = 1.92 against 1 / (2 ln(1/e_w)) = 1.99 (e_w = 0.778 on the flat floor).
   Not chaotic: no seed.
-* frictional_flow (2 samples, t_end = 10): far too short for a 500-time-unit steady part, so the
-  analysis falls back to the whole window (flag checked); the bottom layer has ~10 disks.
+* frictional_flow (2 samples, t_end = 40, metrics over t >= 20, rows 4 apart): both samples flow
+  after landing (E over the window 0.30 and 0.83, E >= 0.18 throughout; bottom layer 11 disks,
+  t_w = 0.49). Far too short for a 500-time-unit steady part, so the analysis falls back to the
+  whole window (flag checked); the selection's parameters are checked to reach it from both
+  command lines with parts of > 10.
 """
 
 import json
@@ -122,27 +125,97 @@ def test_collisional_flow_hard_sphere_limit(collisional):
 
 
 # --------------------------------------------------------------------- frictional flow
-def test_frictional_flow_falls_back_and_selects_parts(tmp_path):
-    m, d = run(tmp_path, "frictional_flow")
+@pytest.fixture(scope="module")
+def frictional(tmp_path_factory):
+    return run(tmp_path_factory.mktemp("ff"), "frictional_flow")
+
+
+def test_frictional_flow_falls_back_and_selects_parts(frictional):
+    m, d = frictional
     figures(d, "energy.png", "profiles.png", "snapshot.png")
-    # ci (t_end = 10) is far shorter than one 500-time-unit steady part
+    # ci (t_end = 40) is far shorter than one 500-time-unit steady part
     assert m["steady_selected"] is False and m["fallback_whole_window"] is True and m["n_parts"] == 0
     assert m["n_samples"] == 2 and len(m["sample_E_mean"]) == 2
     assert 7 <= m["n_bottom"] <= 13, m["n_bottom"]  # one layer of disks 0.8-1.0 wide on L = 10.02
     for k in ("E", "N_c", "N_w", "t_c", "t_w", "multi_c", "multi_w"):
         assert math.isfinite(m[k]) and k + "_err" in m
-    # the selection path on the same store, with a part length the short run can hold
+    # the default start (rows 4 apart) lands moving: both samples flow after landing (t ~ 10),
+    # none is a pile at rest (E < 1e-3 from t ~ 6 with rows 1.1 apart, docs/thesis.md)
     ds = xr.open_zarr(str(d / "run.zarr"), consolidated=False)
-    s = C4.frictional_metrics(ds, m_tau(ds, "tau_c"), m_tau(ds, "tau_w"), 5.0, width=1.0, min_duration=2.0,
+    e = ds["energy"].values[ds["time"].values >= 20.0]
+    assert e.min() > 0.1 and min(m["sample_E_mean"]) > 0.2, m["sample_E_mean"]
+    # the selection path on the same store, with a part length the short run can hold
+    s = C4.frictional_metrics(ds, m_tau(ds, "tau_c"), m_tau(ds, "tau_w"), 20.0, width=1.0, min_duration=2.0,
                               e_range=None)
     assert s["steady_selected"] and s["n_parts"] >= 1
     for p in s["parts"]:
         assert p["t_end"] - p["t_start"] > 2.0 and p["sample"] in (0, 1) and p["n_bottom"] >= 1
-    # the disks at rest on the floor touch it all the time (t_w per bottom-layer disk)
+    # the bottom layer of a dense flow is in lasting contact with the floor (t_w per bottom-layer disk)
     assert s["N_w"] > 0 and s["t_w"] > 0.3
-    none = C4.frictional_metrics(ds, m_tau(ds, "tau_c"), m_tau(ds, "tau_w"), 5.0, e_range=(100.0, 200.0),
+    none = C4.frictional_metrics(ds, m_tau(ds, "tau_c"), m_tau(ds, "tau_w"), 20.0, e_range=(100.0, 200.0),
                                  min_duration=2.0, width=10.0)
     assert none["fallback_whole_window"] and none["N_w"] == pytest.approx(m["N_w"])
+
+
+def _whole_window_parts(metrics, t_first, t_last):
+    return sorted((p["sample"], p["t_start"], p["t_end"]) for p in metrics["parts"]), [
+        (r, t_first, t_last) for r in range(2)]
+
+
+def test_frictional_selection_from_the_command_lines(frictional, tmp_path):
+    """The steady-part selection reaches frictional_metrics from both command lines: at
+    re-analysis (python -m warpgran.analysis RUN_DIR --param KEY=VALUE) and at run time
+    (experiment.params.KEY=VALUE, as a sweep's jobs get them), the relaxed selection of
+    figure 4.10 by its values and by its name. The ci samples: E over the window 0.30 and 0.83."""
+    from warpgran.analysis.__main__ import main as reanalyse
+    from warpgran.config import apply_scale, make_material
+
+    m, d = frictional
+    ds = xr.open_zarr(str(d / "run.zarr"), consolidated=False)
+    t = ds["time"].values
+    t_first, t_last = float(t[t >= 20.0 - 1e-12][0]), float(t[-1])
+    assert m["sample_E_mean"][0] < 0.5 < m["sample_E_mean"][1] < 1.2
+
+    def cli(name, *params):
+        out = tmp_path / name
+        argv = [str(d), "--out", str(out)]
+        for kv in params:
+            argv += ["--param", kv]
+        assert reanalyse(argv) == 0
+        with open(out / "metrics.json") as fh:
+            return json.load(fh)
+
+    # the thesis' rule (the run's own params): no part of > 500 in a 20-long window
+    thesis = cli("thesis")
+    assert thesis["n_parts"] == 0 and thesis["selection"]["name"] == "thesis"
+    # the relaxed selection by its values (figure 4.10's call), parts shorter than 500 allowed:
+    # each sample's whole window is one part
+    lit = cli("literal", "width=1e9", "e_range=[0.2,1.2]", "min_duration=10")
+    got, want = _whole_window_parts(lit, t_first, t_last)
+    assert got == want and lit["selection"]["width"] == 1e9 and lit["selection"]["e_range"] == [0.2, 1.2]
+    assert lit["N_c"] == pytest.approx(m["N_c"], rel=1e-6)  # the same rows, pooled or part by part
+    # by its name, with a narrower range given besides it: only the faster sample
+    named = cli("named", "selection=flowing", "min_duration=10", "e_range=[0.5,1.2]")
+    assert named["selection"]["width"] == math.inf and named["selection"]["name"] == "flowing"
+    assert [(p["sample"], p["t_start"], p["t_end"]) for p in named["parts"]] == [(1, t_first, t_last)]
+    # (the metrics' E averages every step, the sample's mean the output rows)
+    assert named["E"] == pytest.approx(m["sample_E_mean"][1], rel=2e-3)
+    # the name selects as figure 4.10's values do (width=1e9, e_range=[0.3,1.2])
+    assert cli("flowing", "selection=flowing", "min_duration=10")["parts"] == cli(
+        "values", "width=1e9", "e_range=[0.3,1.2]", "min_duration=10")["parts"]
+    # a range no sample meets: back to the whole window
+    assert cli("empty", "selection=flowing", "min_duration=10", "e_range=[5,6]")["fallback_whole_window"]
+    # run time: experiment.params on the experiment's command line reach the analysis
+    cfg = apply_scale(registry.compose("frictional_flow", [
+        "scale=ci", "experiment.params.selection=flowing", "experiment.params.min_duration=10",
+        "experiment.params.e_range=[0.5,1.2]"]))
+    (tmp_path / "runtime").mkdir()
+    rt = C4.frictional_flow(str(tmp_path / "runtime"), str(d / "run.zarr"), cfg, make_material(cfg.material))
+    assert rt["parts"] == named["parts"] and rt["E"] == named["E"] and rt["selection"] == named["selection"]
+    with pytest.raises(ValueError, match=r"experiment\.params\.width = -1 is invalid"):
+        C4.frictional_flow(str(tmp_path / "runtime"), str(d / "run.zarr"),
+                           apply_scale(registry.compose("frictional_flow", ["scale=ci", "experiment.params.width=-1"])),
+                           make_material(cfg.material))
 
 
 def m_tau(ds, name):
