@@ -203,6 +203,8 @@ def test_frictional_selection_from_the_command_lines(frictional, tmp_path):
     # the name selects as figure 4.10's values do (width=1e9, e_range=[0.3,1.2])
     assert cli("flowing", "selection=flowing", "min_duration=10")["parts"] == cli(
         "values", "width=1e9", "e_range=[0.3,1.2]", "min_duration=10")["parts"]
+    # a bad selection at re-analysis stops with exit status 2 and the key, not a traceback
+    assert reanalyse([str(d), "--out", str(tmp_path / "bad"), "--param", "selection=loose"]) == 2
     # a range no sample meets: back to the whole window
     assert cli("empty", "selection=flowing", "min_duration=10", "e_range=[5,6]")["fallback_whole_window"]
     # run time: experiment.params on the experiment's command line reach the analysis

@@ -56,3 +56,18 @@ def test_a_bad_layer_convention_stops_the_command_before_the_run(tmp_path):
     assert r.returncode == 2, r.stderr[-2000:]
     assert "experiment.params.layers = 'middle' is invalid: allowed 'centred' or 'edges'" in r.stderr + r.stdout
     assert not run_dir.exists()
+
+
+def test_the_frictional_selection_is_checked_before_the_run():
+    """The frictional flow's steady-part selection (section 4.3.3; presets and their keys) is
+    refused when the config is built, naming the key; a valid preset and override pass."""
+    def checked(overrides):
+        C.check_schema(C.apply_scale(registry.compose("frictional_flow", ["scale=ci", *overrides])))
+
+    checked([])
+    checked(["experiment.params.selection=flowing", "experiment.params.e_range=[0.2,1.5]"])
+    with pytest.raises(ParameterError, match=r"^experiment\.params\.selection = 'loose' is invalid: allowed "
+                                             r"'thesis' or 'flowing'$"):
+        checked(["experiment.params.selection=loose"])
+    with pytest.raises(ParameterError, match=r"^experiment\.params\.width = -1 is invalid"):
+        checked(["experiment.params.width=-1"])

@@ -450,11 +450,24 @@ def check_analysis_params(cfg) -> None:
     exp = cfg.get("experiment")
     if exp is None or not hasattr(exp, "keys"):
         return
-    refs = analysis_params().get(exp.get("analysis", "generic"))
+    analysis = exp.get("analysis", "generic")
+    refs = analysis_params().get(analysis)
     params = exp.get("params")
-    if not refs or params is None or not hasattr(params, "keys"):
+    if params is None or not hasattr(params, "keys"):
         return
-    for name, ref in refs.items():
+    if analysis == "frictional_flow":
+        # the steady-part selection's keys and presets (section 4.3.3), checked by the analysis'
+        # own parser (k_n only sets footnote 3's automatic exception, not what is allowed)
+        from omegaconf import OmegaConf
+
+        from .analysis.chapter4.flow import frictional_selection
+
+        try:
+            plain = OmegaConf.to_container(params, resolve=True)
+        except Exception as exc:  # noqa: BLE001 - an interpolation that does not resolve
+            raise ParameterError(f"experiment.params is invalid: {exc}") from None
+        frictional_selection(plain, math.inf)
+    for name, ref in (refs or {}).items():
         if name not in params:
             continue
         key = f"experiment.params.{name}"

@@ -141,7 +141,7 @@ def main(argv=None) -> int:
                 print(f"note: {note}", file=sys.stderr)
             os.makedirs(out, exist_ok=True)
             metrics = run_analysis(name, out, path, cfg, mat)
-    except StoreError as exc:
+    except (StoreError, ParameterError) as exc:
         print(f"python -m warpgran.analysis: {exc}", file=sys.stderr)
         return 2
     with open(os.path.join(out, "metrics.json"), "w") as fh:
