@@ -521,6 +521,20 @@ def reference_markdown() -> str:
             lines += ["", f"## {sec}", "", "| key | unit | allowed | meaning |", "|---|---|---|---|"]
         cell = lambda s: s.replace("|", "\\|")  # noqa: E731
         lines.append(f"| `{key}` | {cell(ref.unit)} | {cell(ref.allowed)} | {cell(ref.meaning)} |")
+    from .analysis.chapter4.flow import FRICTIONAL_DEFAULTS, SELECTIONS
+
+    lines += ["", "## experiment.params, per analysis", "",
+              "The parameters an experiment's analysis (`experiment.analysis`) reads, checked with the schema",
+              "before the run; `python -m warpgran.analysis RUN_DIR --param KEY=VALUE` takes the same keys.", "",
+              "| analysis | key | unit | allowed | meaning |", "|---|---|---|---|---|"]
+    for analysis, refs in analysis_params().items():
+        for name, ref in refs.items():
+            lines.append(f"| `{analysis}` | `experiment.params.{name}` | {cell(ref.unit)} | {cell(ref.allowed)} "
+                         f"| {cell(ref.meaning)} |")
+    keys = ", ".join(f"`{k}`" for k in FRICTIONAL_DEFAULTS)
+    lines.append(f"| `frictional_flow` | {keys} | - | `selection`: {' or '.join(map(repr, SELECTIONS))}; the "
+                 "others as `warpgran.analysis.chapter4.flow.frictional_selection` checks them | the steady-part "
+                 "selection of section 4.3.3 (`thesis`) or every flowing sample's whole window (`flowing`) |")
     return "\n".join(lines) + "\n"
 
 
