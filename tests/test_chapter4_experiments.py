@@ -205,6 +205,7 @@ def test_frictional_selection_from_the_command_lines(frictional, tmp_path):
         "values", "width=1e9", "e_range=[0.3,1.2]", "min_duration=10")["parts"]
     # a bad selection at re-analysis stops with exit status 2 and the key, not a traceback
     assert reanalyse([str(d), "--out", str(tmp_path / "bad"), "--param", "selection=loose"]) == 2
+    assert not (tmp_path / "bad").exists()  # and leaves no output folder behind
     # a range no sample meets: back to the whole window
     assert cli("empty", "selection=flowing", "min_duration=10", "e_range=[5,6]")["fallback_whole_window"]
     # run time: experiment.params on the experiment's command line reach the analysis

@@ -135,6 +135,7 @@ def main(argv=None) -> int:
         raise SystemExit(str(exc)) from None
     from ..store import StoreError
 
+    made = not os.path.exists(out)
     try:
         with _readable_store(a.run_dir, store) as (path, note):
             if note:
@@ -142,6 +143,8 @@ def main(argv=None) -> int:
             os.makedirs(out, exist_ok=True)
             metrics = run_analysis(name, out, path, cfg, mat)
     except (StoreError, ParameterError) as exc:
+        if made and os.path.isdir(out) and not os.listdir(out):
+            os.rmdir(out)  # (the output folder this call made, still empty: bad input leaves nothing)
         print(f"python -m warpgran.analysis: {exc}", file=sys.stderr)
         return 2
     with open(os.path.join(out, "metrics.json"), "w") as fh:
